@@ -1,0 +1,43 @@
+"""The ``tunedimpact`` command (Typer + Rich): one subcommand per job.
+
+Each subcommand lives in its own module and registers itself on :data:`app` when imported
+below. :func:`main` turns every user error (bad parameter, malformed design file, missing
+file) into a single line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ._app import UserError, app, fail
+
+# Subcommand modules register their commands on `app` at import time.
+from . import figure as _figure  # noqa: F401,E402
+
+__all__ = ["app", "main", "UserError", "fail"]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script."""
+    from ..model import ParameterError
+
+    try:
+        app(args=argv, standalone_mode=False)
+    except (ParameterError, UserError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except FileNotFoundError as exc:
+        print(f"error: file not found: {exc.filename}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+    except SystemExit:
+        raise
+    except Exception as exc:  # Typer's (vendored) click usage errors arrive here
+        if type(exc).__name__ == "Abort":
+            raise SystemExit(130) from None
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            print(f"error: {exc.format_message()}", file=sys.stderr)
+            raise SystemExit(2) from None
+        raise

@@ -1,0 +1,119 @@
+"""The paper's figures 2–11: each is a *compute* function returning an xarray Dataset and a
+separate *plot* function drawing it, registered under the figure's number.
+
+:func:`make_figure` runs both and writes ``figN.png``, ``figN.pdf`` and ``figN.nc`` (the
+plotted data, netCDF). Figure modules register themselves at import time (see the import
+list at the bottom of this file).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import xarray as xr
+
+__all__ = ["FigureSpec", "FIGURES", "register", "make_figure", "write_dataset"]
+
+
+@dataclasses.dataclass(frozen=True)
+class FigureSpec:
+    """A reproducible figure: ``compute(quick) -> Dataset`` and ``plot(Dataset) -> Figure``."""
+
+    number: str
+    title: str
+    compute: Callable[..., xr.Dataset]
+    plot: Callable[[xr.Dataset], object]
+
+
+FIGURES: dict[str, FigureSpec] = {}
+
+
+def register(number: str | int, title: str):
+    """Decorator pair factory: ``@register(2, "...")`` on a class-free module-level pattern.
+
+    Use as::
+
+        spec = register(2, "Natural frequencies")(compute_fig2, plot_fig2)
+    """
+
+    def _reg(compute, plot) -> FigureSpec:
+        spec = FigureSpec(str(number), title, compute, plot)
+        FIGURES[str(number)] = spec
+        return spec
+
+    return _reg
+
+
+def write_dataset(ds: xr.Dataset, path: Path) -> Path:
+    """Write ``ds`` to netCDF atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _save_figure(fig, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=150, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = False) -> list[Path]:
+    """Compute, plot and write one figure of the paper.
+
+    Parameters
+    ----------
+    number : str or int
+        Figure number, ``2`` … ``11``.
+    out_dir : path
+        Folder for ``figN.png``, ``figN.pdf`` and ``figN.nc`` (created if missing).
+    quick : bool
+        Coarser grids / shorter runs, for tests and previews.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key = str(number)
+    if key not in FIGURES:
+        from ..model import ParameterError
+
+        raise ParameterError("figure", number, f"one of {', '.join(sorted(FIGURES, key=int))}")
+    spec = FIGURES[key]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = spec.compute(quick=quick)
+    fig = spec.plot(ds)
+    written = []
+    for ext in ("png", "pdf"):
+        p = out / f"fig{key}.{ext}"
+        _save_figure(fig, p)
+        written.append(p)
+    plt.close(fig)
+    written.append(write_dataset(ds, out / f"fig{key}.nc"))
+    return written
+
+
+# Figure modules register themselves when imported.
