@@ -1,0 +1,604 @@
+"""Exact motion between impacts and the guaranteed first-crossing search.
+
+The engine is general: any linear system
+
+    M z'' + C z' + K z = F cos(ωτ + φ) + F₀,       z ∈ ℝᴺ,
+
+with stops on one coordinate j: two-sided (lower ≤ z_j ≤ upper, the paper's |y| ≤ 1) or
+one-sided (either bound infinite). The paper's blade–absorber model is one instance
+(:meth:`LinearSystem.from_parameters`), the classic single-degree-of-freedom impact
+oscillator x'' + x = cos ωτ, x ≤ s another (:meth:`LinearSystem.impact_oscillator`).
+
+Free flight (closed form, no time-stepping)
+-------------------------------------------
+With the state s = (z, z') the flow is s' = A s + b cos(ωτ+φ) + b₀. Diagonalising
+A = V Λ V⁻¹ (complex; modal damping gives λ = −ζω ± iω√(1−ζ²)) and taking the particular
+solution s_p(τ) = Re(S e^{iωτ}) + s_c with S = (iωI − A)⁻¹ b e^{iφ}, s_c = −A⁻¹ b₀:
+
+    s(τ) = Re(V e^{Λ(τ−τ₀)} w) + Re(S e^{iωτ}) + s_c,     w = V⁻¹ (s(τ₀) − s_p(τ₀)).
+
+Every coordinate, and every linear function of the state (such as the constraint force of
+a held absorber), is therefore an *exponential-trigonometric sum*
+
+    q(τ) = Re Σ_k d_k e^{λ_k(τ−τ₀)} + Re(p e^{iωτ}) + c,
+
+whose m-th derivative is bounded for τ ≥ t by
+
+    B_m(t) = Σ_k |d_k| |λ_k|^m e^{Re λ_k (t−τ₀)} + |p| ω^m      (Re λ_k ≤ 0).
+
+Guaranteed first crossing
+-------------------------
+To find the first τ > τ₀ where q leaves (lo, hi) we step forward from a point t where the
+gap g = hi − q (or q − lo) is positive. Taylor's theorem with the bound B₂ gives
+g(t+h) ≥ g + g'h − B₂h²/2, which stays ≥ 0 for h ≤ h* = (g' + √(g'² + 2B₂g))/B₂. So the
+step h* can never jump over a crossing, however close two crossings are and however near to
+grazing the trajectory passes. Approaching a transversal crossing the steps behave like
+Newton's method from the safe side (quadratic convergence); once the gap is below a
+round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
+graze costs O(log(1/g_min)) steps, and every flight has a hard step limit, so the search
+always ends. When a flight starts *at* a stop (after an impact, or at release from
+sticking) the first non-vanishing derivative of the gap (g', g'' or g''') with the next
+bound (B₂, B₃ or B₄) gives the first safe step; if none is positive the absorber cannot
+leave the stop and the caller is told to hold it there (sticking).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numba as nb
+import numpy as np
+
+from .model import Parameters, check_sigma, damping_matrix, impact_direction, mass_matrix
+from .model import ParameterError, stiffness_matrix
+
+__all__ = [
+    "LinearSystem",
+    "FlightModel",
+    "HeldModel",
+    "Crossing",
+    "first_crossing",
+    "EXIT_NONE",
+    "EXIT_LOWER",
+    "EXIT_UPPER",
+    "EXIT_STICK",
+    "EXIT_STEPS",
+]
+
+# Exit codes of the crossing search.
+EXIT_NONE = 0  # no crossing before t_max
+EXIT_LOWER = -1  # q reached lo
+EXIT_UPPER = 1  # q reached hi
+EXIT_STICK = 2  # started at a stop and cannot leave it (caller should hold)
+EXIT_STEPS = 3  # step limit reached (never expected; reported, not hidden)
+
+MAX_STEPS = 200_000
+
+
+@dataclasses.dataclass(frozen=True)
+class LinearSystem:
+    """A linear system with harmonic + constant forcing and stops on one coordinate.
+
+    M z'' + C z' + K z = F cos(ωτ + φ) + F₀, with ``lower ≤ z[stop] ≤ upper`` and the impact
+    law z'⁺ = z'⁻ − (1 + e) z'⁻[stop] u (u[stop] = 1).
+
+    Parameters
+    ----------
+    mass, damping, stiffness : ndarray, shape (N, N)
+        M symmetric positive definite; C, K real.
+    force : ndarray, shape (N,)
+        Harmonic force amplitude F.
+    omega : float
+        Forcing frequency ω > 0 (dimensionless).
+    phase : float
+        Forcing phase φ (rad).
+    constant_force : ndarray, shape (N,), optional
+        Constant force F₀.
+    stop : int
+        Index j of the coordinate limited by the stops.
+    lower, upper : float
+        Stop positions (±inf for a one-sided stop); lower < upper.
+    restitution : float
+        e in [0, 1].
+    direction : ndarray, shape (N,), optional
+        Impact direction u (u[stop] = 1). Default: momentum-conserving u = M⁻¹eⱼ/(M⁻¹)ⱼⱼ.
+    """
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    force: np.ndarray
+    omega: float
+    phase: float = 0.0
+    constant_force: np.ndarray | None = None
+    stop: int = 1
+    lower: float = -1.0
+    upper: float = 1.0
+    restitution: float = 0.8
+    direction: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        m = np.atleast_2d(np.asarray(self.mass, dtype=float))
+        n = m.shape[0]
+        arrays = {}
+        for name in ("mass", "damping", "stiffness"):
+            a = np.atleast_2d(np.asarray(getattr(self, name), dtype=float))
+            if a.shape != (n, n) or not np.all(np.isfinite(a)):
+                raise ParameterError(name, a.tolist(), f"a finite {n}x{n} matrix")
+            arrays[name] = a
+        for name in ("force", "constant_force"):
+            v = getattr(self, name)
+            v = np.zeros(n) if v is None else np.atleast_1d(np.asarray(v, dtype=float))
+            if v.shape != (n,) or not np.all(np.isfinite(v)):
+                raise ParameterError(name, v.tolist(), f"a finite vector of length {n}")
+            arrays[name] = v
+        if not (0 <= int(self.stop) < n):
+            raise ParameterError("stop", self.stop, f"an index in [0, {n - 1}]")
+        if not np.allclose(m, m.T) or np.any(np.linalg.eigvalsh(m) <= 0):
+            raise ParameterError("mass", m.tolist(), "symmetric positive definite")
+        om = float(self.omega)
+        if not (math.isfinite(om) and om > 0):
+            raise ParameterError("omega", self.omega, "finite and > 0")
+        lo, hi = float(self.lower), float(self.upper)
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise ParameterError("lower/upper", (lo, hi), "lower < upper")
+        e = float(self.restitution)
+        if not (0.0 <= e <= 1.0):
+            raise ParameterError("restitution", self.restitution, "in [0, 1]")
+        j = int(self.stop)
+        if self.direction is None:
+            mi = np.linalg.inv(m)
+            u = mi[:, j] / mi[j, j]
+        else:
+            u = np.atleast_1d(np.asarray(self.direction, dtype=float))
+            if u.shape != (n,) or not np.all(np.isfinite(u)) or u[j] != 1.0:
+                raise ParameterError("direction", u.tolist(), f"length {n} with u[{j}] = 1")
+        for k, v in arrays.items():
+            set_(self, k, v)
+        set_(self, "omega", om)
+        set_(self, "phase", float(self.phase))
+        set_(self, "stop", j)
+        set_(self, "lower", lo)
+        set_(self, "upper", hi)
+        set_(self, "restitution", e)
+        set_(self, "direction", u)
+
+    @property
+    def ndof(self) -> int:
+        """Number of degrees of freedom N."""
+        return self.mass.shape[0]
+
+    @classmethod
+    def from_parameters(cls, p: Parameters, sigma: float) -> LinearSystem:
+        """The paper's blade–absorber model at rotor speed σ (Eqs. 1–4).
+
+        Coordinates z = (x, y); stops at y = ±1; forcing f cos(nστ); impact direction from
+        the chosen impact law (:func:`tunedimpact.model.impact_direction`).
+
+        Parameters
+        ----------
+        p : Parameters
+            Needs μ > 0.
+        sigma : float
+            σ > 0.
+        """
+        s = float(check_sigma(sigma, positive=True))
+        if p.mass_ratio <= 0:
+            raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for impact dynamics")
+        return cls(
+            mass=mass_matrix(p),
+            damping=damping_matrix(p, s),
+            stiffness=stiffness_matrix(p, s),
+            force=np.array([p.force, 0.0]),
+            omega=p.order * s,
+            stop=1,
+            lower=-1.0,
+            upper=1.0,
+            restitution=p.restitution,
+            direction=impact_direction(p),
+        )
+
+    @classmethod
+    def impact_oscillator(
+        cls, omega: float, restitution: float, stop: float, zeta: float = 0.0
+    ) -> LinearSystem:
+        """Classic one-degree-of-freedom impact oscillator x'' + 2ζx' + x = cos ωτ, x ≤ s.
+
+        Impact law x'⁺ = −r x'⁻ at x = s.
+        """
+        return cls(
+            mass=[[1.0]],
+            damping=[[2.0 * zeta]],
+            stiffness=[[1.0]],
+            force=[1.0],
+            omega=omega,
+            stop=0,
+            lower=-np.inf,
+            upper=stop,
+            restitution=restitution,
+            direction=[1.0],
+        )
+
+    def with_phase(self, phase: float) -> LinearSystem:
+        """Copy with another forcing phase φ."""
+        return dataclasses.replace(self, phase=phase)
+
+
+def _state_matrix(m, c, k):
+    n = m.shape[0]
+    mi = np.linalg.inv(m)
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -mi @ k
+    a[n:, n:] = -mi @ c
+    return a, mi
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FlightModel:
+    """Closed-form free flight of a :class:`LinearSystem` (precomputed once per system).
+
+    Attributes
+    ----------
+    lam : ndarray, complex, shape (2N,)
+        Eigenvalues of the state matrix A.
+    vec, vec_inv : ndarray, complex, shape (2N, 2N)
+        Eigenvectors V and V⁻¹.
+    harmonic : ndarray, complex, shape (2N,)
+        S, with s_p(τ) = Re(S e^{iωτ}) + s_c.
+    constant : ndarray, shape (2N,)
+        s_c, the state of the constant-force equilibrium.
+    omega : float
+        ω.
+    """
+
+    system: LinearSystem
+    a: np.ndarray
+    lam: np.ndarray
+    vec: np.ndarray
+    vec_inv: np.ndarray
+    harmonic: np.ndarray
+    constant: np.ndarray
+    omega: float
+
+    @classmethod
+    def build(cls, system: LinearSystem) -> FlightModel:
+        """Diagonalise the state matrix and compute the particular solution.
+
+        Raises
+        ------
+        ParameterError
+            If the system is unstable (Re λ > 0), not diagonalisable to working accuracy, or
+            forced exactly at an undamped natural frequency (no bounded particular solution).
+        """
+        n = system.ndof
+        a, mi = _state_matrix(system.mass, system.damping, system.stiffness)
+        lam, vec = np.linalg.eig(a)
+        if np.max(lam.real) > 1e-12 * max(1.0, np.max(np.abs(lam))):
+            raise ParameterError("stiffness", system.stiffness.tolist(), "a stable system (Re λ ≤ 0)")
+        cond = np.linalg.cond(vec)
+        if not np.isfinite(cond) or cond > 1e10:
+            raise ParameterError(
+                "damping", system.damping.tolist(), "a diagonalisable state matrix (no ζ = 1)"
+            )
+        vec_inv = np.linalg.inv(vec)
+        b = np.zeros(2 * n, dtype=complex)
+        b[n:] = mi @ system.force * np.exp(1j * system.phase)
+        lhs = 1j * system.omega * np.eye(2 * n) - a
+        if np.min(np.abs(1j * system.omega - lam)) < 1e-13 * max(1.0, system.omega):
+            raise ParameterError(
+                "omega", system.omega, "away from an undamped natural frequency (exact resonance)"
+            )
+        harmonic = np.linalg.solve(lhs, b)
+        b0 = np.zeros(2 * n)
+        b0[n:] = mi @ system.constant_force
+        if np.any(b0):
+            constant = -np.linalg.solve(a, b0)
+        else:
+            constant = np.zeros(2 * n)
+        return cls(system, a, lam, vec, vec_inv, harmonic, constant, system.omega)
+
+    # -- evaluation (NumPy level; the numba kernels below do the same for the hot paths) ----
+    def particular(self, t) -> np.ndarray:
+        """s_p(τ), shape ``t.shape + (2N,)``."""
+        t = np.asarray(t, dtype=float)
+        return (self.harmonic * np.exp(1j * self.omega * t)[..., None]).real + self.constant
+
+    def coefficients(self, t0: float, s0) -> np.ndarray:
+        """Modal coefficients w = V⁻¹(s(τ₀) − s_p(τ₀)) of a flight from (τ₀, s₀)."""
+        return self.vec_inv @ (np.asarray(s0, dtype=float) - self.particular(t0))
+
+    def state(self, t0: float, s0, t) -> np.ndarray:
+        """Exact state s(τ) of the free flight from s(τ₀) = s₀, shape ``t.shape + (2N,)``."""
+        t = np.asarray(t, dtype=float)
+        w = self.coefficients(t0, s0)
+        e = np.exp(np.multiply.outer(t - t0, self.lam))
+        return ((e * w) @ self.vec.T).real + self.particular(t)
+
+    def transition(self, dt) -> np.ndarray:
+        """Φ(Δτ) = e^{AΔτ} (real), shape ``dt.shape + (2N, 2N)``."""
+        dt = np.asarray(dt, dtype=float)
+        e = np.exp(np.multiply.outer(dt, self.lam))
+        return ((self.vec * e[..., None, :]) @ self.vec_inv).real
+
+    def forced_response(self, dt) -> tuple[np.ndarray, np.ndarray]:
+        """Affine part of a flight of length Δτ in terms of the starting forcing phase.
+
+        Returns ``(P, q)`` with ``s(τ₀+Δτ) = Φ(Δτ) s(τ₀) + P [cos ωτ₀, sin ωτ₀] + q``;
+        shapes ``dt.shape + (2N, 2)`` and ``dt.shape + (2N,)``. Linear in (cos, sin) — the
+        structure used by the matching conditions of periodic orbits.
+        """
+        dt = np.asarray(dt, dtype=float)
+        phi = self.transition(dt)
+        sh = self.harmonic * np.exp(1j * self.omega * dt)[..., None]  # S e^{iωΔ}
+        # Re(X e^{iωτ₀}) = Re X cos ωτ₀ − Im X sin ωτ₀
+        cos_col = sh.real - np.einsum("...ij,j->...i", phi, self.harmonic.real)
+        sin_col = -sh.imag + np.einsum("...ij,j->...i", phi, self.harmonic.imag)
+        p = np.stack([cos_col, sin_col], axis=-1)
+        q = self.constant - np.einsum("...ij,j->...i", phi, self.constant)
+        return p, q
+
+    def gap_coefficients(self, row, t0: float, s0, offset: float = 0.0):
+        """Coefficients (d, p, c) of q(τ) = row·s(τ) + offset as an exponential sum."""
+        row = np.asarray(row, dtype=float)
+        w = self.coefficients(t0, s0)
+        d = (row @ self.vec) * w
+        p = complex(row @ self.harmonic)
+        c = float(row @ self.constant) + offset
+        return d, p, c
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class HeldModel:
+    """The system with the stop coordinate held at ``value`` (z_j = value, z_j' = 0).
+
+    The remaining N−1 coordinates fly freely (:attr:`flight`, an exact :class:`FlightModel`
+    with the held coordinate's stiffness coupling as a constant force), and the force the
+    stop exerts on the held coordinate is the affine function (Appendix, Eq. 17)
+
+        F_c(τ) = force_row · s_r(τ) + Re(force_harmonic e^{iωτ}) + force_constant,
+
+    of the reduced state s_r. At an upper stop holding needs F_c ≤ 0, at a lower one F_c ≥ 0.
+    For N = 1 (single-degree-of-freedom oscillator) there is no reduced motion.
+    """
+
+    system: LinearSystem
+    value: float
+    flight: FlightModel | None
+    keep: np.ndarray
+    force_row: np.ndarray
+    force_harmonic: complex
+    force_constant: float
+
+    @classmethod
+    def build(cls, system: LinearSystem, value: float) -> HeldModel:
+        """Build the held (constrained) motion at z_j = ``value`` (a stop, or 0 for locking)."""
+        j, n = system.stop, system.ndof
+        keep = np.array([i for i in range(n) if i != j], dtype=int)
+        m, c, k = system.mass, system.damping, system.stiffness
+        f, f0 = system.force, system.constant_force
+        eph = np.exp(1j * system.phase)
+        if n == 1:
+            # F_c = K y − F cos(ωτ+φ) − F₀ with nothing else moving.
+            return cls(system, value, None, keep, np.zeros(0), complex(-f[0] * eph),
+                       float(k[0, 0] * value - f0[0]))
+        mrr = m[np.ix_(keep, keep)]
+        crr = c[np.ix_(keep, keep)]
+        krr = k[np.ix_(keep, keep)]
+        krj = k[keep, j]
+        sub = LinearSystem(
+            mass=mrr, damping=crr, stiffness=krr, force=f[keep], omega=system.omega,
+            phase=system.phase, constant_force=f0[keep] - krj * value, stop=0,
+            lower=-np.inf, upper=np.inf, restitution=system.restitution,
+            direction=np.eye(len(keep))[0],
+        )
+        flight = FlightModel.build(sub)
+        mi = np.linalg.inv(mrr)
+        mjr, cjr, kjr = m[j, keep], c[j, keep], k[j, keep]
+        # z_r'' = M_rr⁻¹ (F_r cos + F₀_r − K_rj v − C_rr z_r' − K_rr z_r)
+        g = mjr @ mi
+        row = np.concatenate([kjr - g @ krr, cjr - g @ crr])
+        harm = complex((g @ f[keep] - f[j]) * eph)
+        const = float(g @ (f0[keep] - krj * value) + k[j, j] * value - f0[j])
+        return cls(system, value, flight, keep, row, harm, const)
+
+    def constraint_force(self, t0: float, s0_reduced, t) -> np.ndarray:
+        """F_c(τ) along the held motion from reduced state ``s0_reduced`` at τ₀."""
+        t = np.asarray(t, dtype=float)
+        cos_part = (self.force_harmonic * np.exp(1j * self.system.omega * t)).real
+        if self.flight is None:
+            return cos_part + self.force_constant
+        s = self.flight.state(t0, s0_reduced, t)
+        return s @ self.force_row + cos_part + self.force_constant
+
+
+# ---------------------------------------------------------------------------------------
+# numba kernels
+# ---------------------------------------------------------------------------------------
+@nb.njit(cache=True, inline="always")
+def _eval(d, lam, p, omega, c, t0, t, order):
+    """q^(order)(t) and the magnitude of its terms (for the round-off tolerance)."""
+    acc = 0.0
+    mag = 0.0
+    dt = t - t0
+    for k in range(d.shape[0]):
+        z = d[k] * np.exp(lam[k] * dt)
+        for _ in range(order):
+            z *= lam[k]
+        acc += z.real
+        mag += abs(z)
+    zp = p * np.exp(1j * omega * t)
+    for _ in range(order):
+        zp *= 1j * omega
+    acc += zp.real
+    mag += abs(zp)
+    if order == 0:
+        acc += c
+        mag += abs(c)
+    return acc, mag
+
+
+@nb.njit(cache=True, inline="always")
+def _bound(dabs, lam, pabs, omega, t0, t, order, hcap):
+    """B_order over [t, t + hcap]: Σ|d||λ|^m e^{Re λ (t−t0)} (growth-safe) + |p| ω^m."""
+    b = pabs * omega**order
+    dt = t - t0
+    for k in range(dabs.shape[0]):
+        re = lam[k].real
+        env = math.exp(re * dt)
+        if re > 0.0:
+            env *= math.exp(re * hcap)
+        b += dabs[k] * abs(lam[k]) ** order * env
+    return b
+
+
+@nb.njit(cache=True, inline="always")
+def _safe_step(g, g1, b2):
+    """Largest h with g + g1 h − b2 h²/2 ≥ 0 (g ≥ 0)."""
+    if b2 <= 0.0:
+        if g1 < 0.0:
+            return g / (-g1)
+        return np.inf
+    disc = g1 * g1 + 2.0 * b2 * g
+    return (g1 + math.sqrt(disc)) / b2
+
+
+@nb.njit(cache=True)
+def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_steps):
+    """First τ in (t0, tmax] where q(τ) reaches ``lo`` or ``hi``.
+
+    Parameters
+    ----------
+    d : complex array (K,)
+        Exponential coefficients of q (see module docstring).
+    lam : complex array (K,)
+        Exponents.
+    p : complex
+        Harmonic coefficient; q contains Re(p e^{iωτ}).
+    omega : float
+    c : float
+        Constant term.
+    t0, tmax : float
+        Search window.
+    lo, hi : float
+        Bounds (±inf allowed).
+    depart : int
+        +1 / −1 if the flight starts exactly at hi / lo (gap zero), else 0.
+    max_steps : int
+
+    Returns
+    -------
+    t : float
+        Crossing time (``tmax`` if none).
+    code : int
+        EXIT_UPPER, EXIT_LOWER, EXIT_NONE, EXIT_STICK or EXIT_STEPS.
+    steps : int
+        Number of steps taken (work measure).
+    """
+    dabs = np.abs(d)
+    pabs = abs(p)
+    has_hi = hi < np.inf
+    has_lo = lo > -np.inf
+    t = t0
+    hcap = tmax - t0
+    # -- leaving a stop: first non-vanishing derivative of the gap decides ----------------
+    if depart != 0:
+        sgn = -1.0 if depart == 1 else 1.0  # gap = sgn*(q - stop)
+        q1, m1 = _eval(d, lam, p, omega, c, t0, t0, 1)
+        q2, m2 = _eval(d, lam, p, omega, c, t0, t0, 2)
+        q3, m3 = _eval(d, lam, p, omega, c, t0, t0, 3)
+        g1 = sgn * q1
+        g2 = sgn * q2
+        g3 = sgn * q3
+        tol1 = 1e-12 * (1.0 + m1)
+        tol2 = 1e-10 * (1.0 + m2)
+        tol3 = 1e-10 * (1.0 + m3)
+        if g1 > tol1:
+            h = 2.0 * g1 / _bound(dabs, lam, pabs, omega, t0, t0, 2, hcap)
+        elif g1 < -tol1:
+            return t0, (EXIT_UPPER if depart == 1 else EXIT_LOWER), 0
+        elif g2 > tol2:
+            h = 1.5 * g2 / _bound(dabs, lam, pabs, omega, t0, t0, 3, hcap)
+        elif g2 < -tol2:
+            return t0, EXIT_STICK, 0
+        elif g3 > tol3:
+            h = 2.0 * g3 / _bound(dabs, lam, pabs, omega, t0, t0, 4, hcap)
+        else:
+            return t0, EXIT_STICK, 0
+        t = t0 + min(h, tmax - t0)
+        if t >= tmax:
+            return tmax, EXIT_NONE, 1
+    steps = 0
+    while steps < max_steps:
+        steps += 1
+        q, mag = _eval(d, lam, p, omega, c, t0, t, 0)
+        q1, _m = _eval(d, lam, p, omega, c, t0, t, 1)
+        gtol = 1e-13 + 8e-16 * mag
+        b2 = _bound(dabs, lam, pabs, omega, t0, t, 2, tmax - t)
+        h = np.inf
+        if has_hi:
+            g = hi - q
+            if g <= gtol:
+                if -q1 < 0.0:
+                    t += g / q1  # one Newton step onto the stop
+                return t, EXIT_UPPER, steps
+            h = min(h, _safe_step(g, -q1, b2))
+        if has_lo:
+            g = q - lo
+            if g <= gtol:
+                if q1 < 0.0:
+                    t += g / (-q1)
+                return t, EXIT_LOWER, steps
+            h = min(h, _safe_step(g, q1, b2))
+        if t + h >= tmax:
+            # The bound proves the gap stays positive up to tmax.
+            return tmax, EXIT_NONE, steps
+        t += h
+    return t, EXIT_STEPS, steps
+
+
+@dataclasses.dataclass(frozen=True)
+class Crossing:
+    """Result of :func:`first_crossing`: time, which bound (+1 upper, −1 lower, 0 none,
+    2 must stick, 3 step limit) and the number of steps used."""
+
+    time: float
+    code: int
+    steps: int
+
+
+def first_crossing(
+    d, lam, p: complex, omega: float, c: float, t0: float, t_max: float,
+    lower: float = -np.inf, upper: float = np.inf, depart: int = 0,
+) -> Crossing:
+    """Guaranteed first time q(τ) = Re Σ d e^{λ(τ−τ₀)} + Re(p e^{iωτ}) + c reaches a bound.
+
+    Parameters
+    ----------
+    d, lam : array_like of complex
+        Exponential coefficients and exponents (Re λ ≤ 0).
+    p : complex
+        Harmonic coefficient.
+    omega : float
+        Forcing frequency ω > 0.
+    c : float
+        Constant term.
+    t0, t_max : float
+        Search window τ₀ < τ ≤ t_max.
+    lower, upper : float
+        Bounds (±inf for none).
+    depart : {0, 1, -1}
+        The flight starts exactly at the upper (1) or lower (−1) bound.
+
+    Returns
+    -------
+    Crossing
+    """
+    t, code, steps = first_crossing_kernel(
+        np.asarray(d, dtype=np.complex128), np.asarray(lam, dtype=np.complex128), complex(p),
+        float(omega), float(c), float(t0), float(t_max), float(lower), float(upper), int(depart),
+        MAX_STEPS,
+    )
+    return Crossing(float(t), int(code), int(steps))
