@@ -13,6 +13,8 @@ from ._app import UserError, app, fail
 
 # Subcommand modules register their commands on `app` at import time.
 from . import figure as _figure  # noqa: F401,E402
+from . import linear as _linear  # noqa: F401,E402
+from . import study as _study  # noqa: F401,E402
 
 __all__ = ["app", "main", "UserError", "fail"]
 
