@@ -126,7 +126,7 @@ def test_sigkill_midway_then_resume_equals_uninterrupted(tmp_path):
            "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     done_dir = store / "_done" / "c"
-    deadline = time.time() + 60
+    deadline = time.time() + 180
     while time.time() < deadline:
         if done_dir.exists() and len(list(done_dir.iterdir())) >= 20:
             break

@@ -293,6 +293,14 @@ def mass_matrix(p: Parameters) -> np.ndarray:
     """Dimensionless mass matrix M (Section 2.1), shape (2, 2).
 
     M₁₁ = 1 + μ(α+γ)², M₁₂ = μγ(α+γ), M₂₂ = μγ².
+
+    Parameters
+    ----------
+    p : Parameters
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
     """
     mu, a, g = p.mass_ratio, p.alpha, p.gamma
     return np.array([[1.0 + mu * (a + g) ** 2, mu * g * (a + g)], [mu * g * (a + g), mu * g**2]])
@@ -357,6 +365,17 @@ def damping_matrix(p: Parameters, sigma: Any) -> np.ndarray:
     C = M Φ diag(2ζᵢωᵢ) Φᵀ M with the mass-normalised modes Φ of :func:`modes`, so that
     each free mode i decays with ratio ζᵢ exactly (ζ₁ for the lower frequency). This is the
     standard reading of the paper's "simple modal damping".
+
+    Parameters
+    ----------
+    p : Parameters
+        Uses ``p.damping`` = (ζ₁, ζ₂); needs μ > 0 unless both ratios are zero.
+    sigma : float or array_like
+        σ ≥ 0.
+
+    Returns
+    -------
+    ndarray, shape ``sigma.shape + (2, 2)``
     """
     sig = check_sigma(sigma)
     if p.damping == (0.0, 0.0):
@@ -381,7 +400,17 @@ def impact_coefficient(p: Parameters) -> float:
 
         E = (1+e) M₁₂/M₁₁ = (1+e) μγ(α+γ) / (1 + μ(α+γ)²)
 
-    which makes the kinetic energy ½ z'ᵀMz' exactly conserved for e = 1.
+    which makes the kinetic energy ½ z'ᵀMz' exactly conserved for e = 1. At the paper's
+    values (μ = 0.024, α = 0.84, δ = 0.67, ñ = 3.007, e = 0.8) the two differ by 0.3 %.
+
+    Parameters
+    ----------
+    p : Parameters
+
+    Returns
+    -------
+    float
+        E (dimensionless, ≥ 0).
     """
     mu, a, d, g, e = p.mass_ratio, p.alpha, p.delta, p.gamma, p.restitution
     if p.impact_law == "paper":
@@ -395,6 +424,14 @@ def impact_direction(p: Parameters) -> np.ndarray:
 
     For the paper's law u = (−E/(1+e), 1); for the pivot law u = (−M₁₂/M₁₁, 1).
     Independent of e (E is proportional to 1+e), which matters for e = 0.
+
+    Parameters
+    ----------
+    p : Parameters
+
+    Returns
+    -------
+    ndarray, shape (2,)
     """
     mu, a, d, g = p.mass_ratio, p.alpha, p.delta, p.gamma
     if p.impact_law == "paper":
@@ -427,7 +464,19 @@ def apply_impact(p: Parameters, velocity: Any) -> np.ndarray:
 
 
 def energy(p: Parameters, sigma: Any, state: Any) -> np.ndarray:
-    """Mechanical energy ½ z'ᵀMz' + ½ zᵀK(σ)z of states (x, y, x', y'), shape (..., 4)."""
+    """Mechanical energy ½ z'ᵀMz' + ½ zᵀK(σ)z of states (x, y, x', y').
+
+    Parameters
+    ----------
+    p : Parameters
+    sigma : float
+        σ ≥ 0 (the stiffness includes the centrifugal terms).
+    state : array_like, shape (..., 4)
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
     s = np.asarray(state, dtype=float)
     m = mass_matrix(p)
     k = stiffness_matrix(p, sigma)

@@ -122,7 +122,17 @@ ANALYSES: dict[str, Analysis] = {}
 
 
 def register_analysis(analysis: Analysis) -> Analysis:
-    """Add an analysis to :data:`ANALYSES` (by its name)."""
+    """Add an analysis to :data:`ANALYSES` (by its name).
+
+    Parameters
+    ----------
+    analysis : Analysis
+
+    Returns
+    -------
+    Analysis
+        The same object, so this can be used at module level.
+    """
     ANALYSES[analysis.name] = analysis
     return analysis
 
@@ -228,6 +238,15 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     ``{start, stop, num}``), ``[sweep]`` (analysis-specific axes such as the σ range of a
     peak-response sweep), ``[options]`` (analysis options) and ``[execution]``
     (``block``: grid points per task and per stored chunk).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+
+    Returns
+    -------
+    StudySpec
 
     Raises
     ------
@@ -338,7 +357,16 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
 
 
 def load_spec(path: str | Path) -> StudySpec:
-    """Read and validate a study spec TOML file (see :func:`parse_spec`)."""
+    """Read and validate a study spec TOML file (see :func:`parse_spec`).
+
+    Parameters
+    ----------
+    path : path
+
+    Returns
+    -------
+    StudySpec
+    """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -531,7 +559,17 @@ def run_study(
 
 
 def open_study(store: str | Path):
-    """Open a study store as an xarray Dataset (loaded into memory; ``_done`` dropped)."""
+    """Open a study store as an xarray Dataset (loaded into memory; ``_done`` dropped).
+
+    Parameters
+    ----------
+    store : path
+        Zarr directory written by :func:`run_study`.
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     import xarray as xr
 
     ds = xr.open_zarr(str(store), consolidated=False)

@@ -33,11 +33,20 @@ FIGURES: dict[str, FigureSpec] = {}
 
 
 def register(number: str | int, title: str):
-    """Decorator pair factory: ``@register(2, "...")`` on a class-free module-level pattern.
+    """Register a figure's compute and plot functions under its number.
 
-    Use as::
+    Parameters
+    ----------
+    number : str or int
+        Figure number of the paper.
+    title : str
+        One-line description.
 
-        spec = register(2, "Natural frequencies")(compute_fig2, plot_fig2)
+    Returns
+    -------
+    callable
+        ``f(compute, plot) -> FigureSpec``; use as
+        ``register(2, "Natural frequencies")(compute_fig2, plot_fig2)``.
     """
 
     def _reg(compute, plot) -> FigureSpec:
@@ -49,7 +58,18 @@ def register(number: str | int, title: str):
 
 
 def write_dataset(ds: xr.Dataset, path: Path) -> Path:
-    """Write ``ds`` to netCDF atomically (temporary file in the same folder, then rename)."""
+    """Write ``ds`` to netCDF atomically (temporary file in the same folder, then rename).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    path : path
+        Destination ``.nc`` file.
+
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
@@ -117,3 +137,4 @@ def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = F
 
 
 # Figure modules register themselves when imported.
+from . import linear as _linear  # noqa: E402,F401
