@@ -14,6 +14,30 @@ from .model import impact_coefficient as impact_coefficient
 from .model import mass_matrix as mass_matrix
 from .model import modes as modes
 from .model import stiffness_matrix as stiffness_matrix
+from .linear import campbell as campbell
+from .linear import complex_amplitudes as complex_amplitudes
+from .linear import critical_force as critical_force
+from .linear import frequency_curves as frequency_curves
+from .linear import linear_response as linear_response
+from .linear import locked_frequencies as locked_frequencies
+from .linear import locked_response as locked_response
+from .linear import modal_ratios as modal_ratios
+from .linear import natural_frequencies as natural_frequencies
+from .linear import no_resonance_band as no_resonance_band
+from .linear import perfect_tuning_amplitude as perfect_tuning_amplitude
+from .linear import resonance_speeds as resonance_speeds
+from .linear import resonance_vs_tuning as resonance_vs_tuning
+from .linear import response_denominator as response_denominator
+from .linear import steady_state as steady_state
+from .units import Design as Design
+from .units import DesignError as DesignError
+from .units import DesignFile as DesignFile
+from .units import dimensionless_force as dimensionless_force
+from .units import load_design as load_design
+from .units import parse_quantity as parse_quantity
+from .units import physical_force as physical_force
+from .units import sigma_from_speed as sigma_from_speed
+from .units import speed_from_sigma as speed_from_sigma
 
 __version__ = "0.1.0"
 
@@ -28,4 +52,28 @@ __all__ = [
     "mass_matrix",
     "modes",
     "stiffness_matrix",
+    "campbell",
+    "complex_amplitudes",
+    "critical_force",
+    "frequency_curves",
+    "linear_response",
+    "locked_frequencies",
+    "locked_response",
+    "modal_ratios",
+    "natural_frequencies",
+    "no_resonance_band",
+    "perfect_tuning_amplitude",
+    "resonance_speeds",
+    "resonance_vs_tuning",
+    "response_denominator",
+    "steady_state",
+    "Design",
+    "DesignError",
+    "DesignFile",
+    "dimensionless_force",
+    "load_design",
+    "parse_quantity",
+    "physical_force",
+    "sigma_from_speed",
+    "speed_from_sigma",
 ]

@@ -1,0 +1,241 @@
+"""Option types and input resolution shared by the subcommands (linear, simulate, orbits, ...).
+
+Use the ``Annotated`` aliases below as parameter types of a Typer command and pass the values
+to :func:`parameters_from_cli` (or :func:`inputs_from_cli` to get the ``[operating]`` table of
+a design file too)::
+
+    @app.command("simulate")
+    def simulate_command(design: DesignOpt = None, mass_ratio: MassRatioOpt = None, ...):
+        params, phys = parameters_from_cli(design, mass_ratio=mass_ratio, ...)
+
+Every problem raises :class:`~tunedimpact.model.ParameterError` or
+:class:`~tunedimpact.cli.UserError`, which :func:`tunedimpact.cli.main` prints as one line
+with exit code 2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from ..model import ParameterError, Parameters
+from ..units import Design, DesignFile, load_design, parse_quantity, sigma_from_speed
+from ._app import UserError
+
+__all__ = [
+    "AlphaOpt",
+    "DeltaOpt",
+    "DesignOpt",
+    "ForceOpt",
+    "GammaOpt",
+    "ImpactLawOpt",
+    "JsonOpt",
+    "MassRatioOpt",
+    "OrderOpt",
+    "RestitutionOpt",
+    "SpeedOpt",
+    "TuningOpt",
+    "Zeta1Opt",
+    "Zeta2Opt",
+    "inputs_from_cli",
+    "parameters_from_cli",
+    "sigma_from_cli",
+]
+
+_PANEL = "Parameters (override the design file)"
+
+DesignOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--design",
+        "-d",
+        help="Design file (TOML) with a [design] or [parameters] table.",
+        dir_okay=False,
+    ),
+]
+MassRatioOpt = Annotated[
+    float | None, typer.Option("--mass-ratio", help="μ = m/M ≥ 0.", rich_help_panel=_PANEL)
+]
+AlphaOpt = Annotated[
+    float | None,
+    typer.Option("--alpha", help="α in (0, 1): absorber position.", rich_help_panel=_PANEL),
+]
+DeltaOpt = Annotated[
+    float | None, typer.Option("--delta", help="δ = R/L ≥ 0.", rich_help_panel=_PANEL)
+]
+TuningOpt = Annotated[
+    float | None, typer.Option("--tuning", help="Tuning order ñ > 0.", rich_help_panel=_PANEL)
+]
+GammaOpt = Annotated[
+    float | None,
+    typer.Option("--gamma", help="γ = d/L > 0 (instead of --tuning).", rich_help_panel=_PANEL),
+]
+OrderOpt = Annotated[
+    str | None,
+    typer.Option("--order", help="Engine order n > 0 (e.g. 3 or 3/2).", rich_help_panel=_PANEL),
+]
+RestitutionOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--restitution", help="Coefficient of restitution e in [0, 1].", rich_help_panel=_PANEL
+    ),
+]
+ForceOpt = Annotated[
+    float | None, typer.Option("--force", help="Dimensionless force f ≥ 0.", rich_help_panel=_PANEL)
+]
+Zeta1Opt = Annotated[
+    float | None,
+    typer.Option("--zeta1", help="Modal damping ratio ζ₁ in [0, 1).", rich_help_panel=_PANEL),
+]
+Zeta2Opt = Annotated[
+    float | None,
+    typer.Option("--zeta2", help="Modal damping ratio ζ₂ in [0, 1).", rich_help_panel=_PANEL),
+]
+ImpactLawOpt = Annotated[
+    str | None,
+    typer.Option("--impact-law", help="Impact law: paper or pivot.", rich_help_panel=_PANEL),
+]
+SpeedOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--speed",
+        help="Rotor speed: σ (plain number) or with a unit ('900rpm', '94 rad/s'; needs a "
+        "physical design). Repeat for several.",
+    ),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+
+_OVERRIDES = (
+    "mass_ratio",
+    "alpha",
+    "delta",
+    "tuning",
+    "gamma",
+    "order",
+    "restitution",
+    "force",
+    "zeta1",
+    "zeta2",
+    "impact_law",
+)
+
+
+def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:
+    """Resolve a design file and/or option overrides into a :class:`~tunedimpact.units.DesignFile`.
+
+    Parameters
+    ----------
+    design : Path or None
+        TOML design file; without it, unspecified parameters take the :class:`Parameters`
+        defaults (the paper's reference set).
+    **overrides
+        Any of ``mass_ratio``, ``alpha``, ``delta``, ``tuning`` or ``gamma``, ``order``,
+        ``restitution``, ``force``, ``zeta1``, ``zeta2``, ``impact_law``; ``None`` means not
+        given. They replace the dimensionless parameters only: a physical design is kept for
+        converting speeds and forces (ω₀, K_t, ψ₀ do not depend on them).
+
+    Returns
+    -------
+    DesignFile
+
+    Raises
+    ------
+    ParameterError, UserError
+    """
+    unknown = set(overrides) - set(_OVERRIDES)
+    if unknown:
+        raise TypeError(f"unknown override(s): {', '.join(sorted(unknown))}")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    if "tuning" in given and "gamma" in given:
+        raise UserError("--tuning and --gamma: give only one of them")
+    if design is not None:
+        if not Path(design).is_file():
+            raise UserError(f"--design: file not found: {design}")
+        loaded = load_design(design)
+    else:
+        loaded = DesignFile(Parameters())
+    p = loaded.parameters
+    changes: dict[str, Any] = {}
+    for key in ("mass_ratio", "alpha", "delta", "order", "restitution", "force", "impact_law"):
+        if key in given:
+            changes[key] = given[key]
+    if "zeta1" in given or "zeta2" in given:
+        changes["damping"] = (given.get("zeta1", p.damping[0]), given.get("zeta2", p.damping[1]))
+    if "tuning" in given:
+        changes["tuning"] = given["tuning"]
+    p = p.replace(**changes) if changes else p
+    if "gamma" in given:
+        kw = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.name != "tuning"}
+        p = Parameters.from_gamma(given["gamma"], **kw)
+    return dataclasses.replace(loaded, parameters=p)
+
+
+def parameters_from_cli(
+    design: Path | None = None, **overrides: Any
+) -> tuple[Parameters, Design | None]:
+    """The :class:`Parameters` (and the physical :class:`Design`, if any) from CLI inputs.
+
+    See :func:`inputs_from_cli` for the arguments.
+    """
+    loaded = inputs_from_cli(design, **overrides)
+    return loaded.parameters, loaded.design
+
+
+_HAS_UNIT = re.compile(r"[A-Za-z/]")
+
+
+def sigma_from_cli(
+    values: list[str] | None, design: Design | None, option: str = "--speed"
+) -> np.ndarray:
+    """Parse ``--speed`` values to σ: plain numbers are σ, values with a unit need a design.
+
+    Parameters
+    ----------
+    values : list of str or None
+        E.g. ``["0.3", "900rpm", "94 rad/s"]``.
+    design : Design or None
+        Physical design supplying ω₀.
+    option : str
+        Option name for error messages.
+
+    Returns
+    -------
+    ndarray
+        σ values (empty if ``values`` is empty or None).
+    """
+    out = []
+    for raw in values or []:
+        text = raw.strip()
+        if _is_float(text):
+            v = float(text)
+            if not np.isfinite(v) or v < 0:
+                raise ParameterError(option, raw, "finite and >= 0 (σ)")
+            out.append(v)
+            continue
+        if not _HAS_UNIT.search(text):
+            raise UserError(f"{option} {raw!r}: not a number or a speed with a unit")
+        if design is None:
+            raise UserError(
+                f"{option} {raw!r}: a speed with a unit needs a physical design "
+                "(--design with a [design] table); give σ as a plain number instead"
+            )
+        # Allow "900rpm" as well as "900 rpm".
+        spaced = re.sub(r"^([+-]?[\d.]+(?:[eE][+-]?\d+)?)\s*", r"\1 ", text)
+        si = parse_quantity(spaced, "angular_speed", option)
+        if si < 0:
+            raise ParameterError(option, raw, ">= 0")
+        out.append(float(sigma_from_speed(si, design)))
+    return np.asarray(out, dtype=float)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
