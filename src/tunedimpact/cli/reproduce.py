@@ -1,0 +1,35 @@
+"""``tunedimpact reproduce --out DIR``: every figure of the paper and the statement report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from ._app import app
+
+
+@app.command("reproduce")
+def reproduce_command(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("results"),
+    quick: Annotated[bool, typer.Option(help="Reduced grids (a fast preview).")] = False,
+) -> None:
+    """Reproduce the paper: figures 2-11 (PNG, PDF, netCDF) and report.md / report.html."""
+    from ..reproduce import reproduce
+
+    console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with console.status("starting") as status:
+
+        def progress(step: str) -> None:
+            console.log(f"{step}")
+            status.update(step)
+
+        written = reproduce(out, quick=quick, progress=progress)
+    console.print(
+        f"wrote {len(written['figures'])} figure files and {written['report'][0]} "
+        f"(+ .html) in {time.perf_counter() - t0:.1f} s"
+    )

@@ -1,0 +1,294 @@
+"""Reproduce the paper end to end: every figure (2–11) and a report that sets each
+quantitative statement of the paper beside the value tunedimpact computes.
+
+:func:`reproduce` is what ``tunedimpact reproduce --out DIR`` runs. Each statement is a small
+function returning a :class:`Statement`; the report (Markdown and HTML) lists the paper's
+value, ours, the relative difference and, where they differ, why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .model import Parameters
+
+__all__ = ["Statement", "STATEMENTS", "paper_statements", "reproduce", "write_report"]
+
+#: The paper's reference parameter set (Figs. 2, 3, 5, 8, 9).
+PAPER = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
+                   restitution=0.8, force=0.005)
+
+
+@dataclasses.dataclass(frozen=True)
+class Statement:
+    """One quantitative statement of the paper and tunedimpact's value for it.
+
+    Attributes
+    ----------
+    key : str
+        Short identifier.
+    where : str
+        Section or figure of the paper.
+    claim : str
+        The statement, in our words.
+    paper : float or str
+        The paper's number (or a qualitative claim).
+    ours : float or str
+        Our computed value.
+    note : str
+        How ours was computed and, where the two differ, why.
+    """
+
+    key: str
+    where: str
+    claim: str
+    paper: float | str
+    ours: float | str
+    note: str = ""
+
+    @property
+    def relative_difference(self) -> float:
+        """(ours − paper)/paper for numbers, NaN for qualitative rows."""
+        if isinstance(self.paper, int | float) and isinstance(self.ours, int | float):
+            return (self.ours - self.paper) / self.paper if self.paper else math.nan
+        return math.nan
+
+
+STATEMENTS: list[Callable[[bool], Statement | list[Statement]]] = []
+
+
+def _statement(fn):
+    STATEMENTS.append(fn)
+    return fn
+
+
+# -- Section 5.1 / 3.2: tuning of the NASA rig --------------------------------------------
+@_statement
+def _tuning_from_gamma(quick: bool) -> list[Statement]:
+    from .units import load_design
+
+    p = Parameters.from_gamma(0.16, alpha=0.84, delta=0.67)
+    rig = load_design(Path(__file__).resolve().parents[2] / "examples" / "nasa_rig_order3.toml")
+    rows = [
+        Statement(
+            "tuning_from_gamma", "§5.1", "tuning order ñ of the NASA rig from γ = 0.16", 3.07,
+            p.tuning,
+            "ñ = √((α+δ)/γ), Eq. (8) (the paper cites Eq. 13). From the rounded γ = 0.16.",
+        )
+    ]
+    prm = rig.parameters
+    rows.append(Statement(
+            "tuning_exact_geometry", "§5.1",
+            "ñ from the rig's exact geometry (d = 1.031 − 0.0625 in, L = 6 in, R = 4 in)",
+            3.07, prm.tuning,
+            "Unrounded γ = 0.9685/6 = 0.1614 and δ = 0.6667 give a lower order than the "
+            "paper's 3.07, which uses the rounded γ and δ.",
+        ))
+    return rows
+
+
+@_statement
+def _sigma_res(quick: bool) -> list[Statement]:
+    from .linear import resonance_speeds
+
+    locked = _locked_resonance(PAPER)
+    bare = float(resonance_speeds(PAPER.replace(mass_ratio=0.0), 0.01, 1.0)[0])
+    return [
+        Statement(
+            "sigma_res", "§5.1", "primary resonance speed σ_res (nσ = ω₁₁, absorber locked)",
+            0.345, locked,
+            f"Root of 3σ = ω₁₁(σ) at the reference parameters. The bare blade (μ = 0) "
+            f"resonates at σ = √(1/(n²−δ)) = {bare:.6f}; 0.345 lies between the two.",
+        )
+    ]
+
+
+def _locked_resonance(p: Parameters) -> float:
+    from scipy.optimize import brentq
+
+    from .linear import locked_frequencies
+
+    def g(s):
+        w11, _w22 = locked_frequencies(p, s)
+        return float(p.order * s - np.asarray(w11))
+
+    return brentq(g, 0.05, 1.0, xtol=1e-15)
+
+
+@_statement
+def _no_resonance_band(quick: bool) -> Statement:
+    from .linear import no_resonance_band
+
+    bands = no_resonance_band(PAPER.replace(tuning=3.0))
+    edge = max(b for b in bands if b[1] >= 2.9)
+    return Statement(
+        "no_resonance_edge", "§3.3, Fig. 5",
+        "lower edge of the band of tunings ñ < n with no linear resonance at any speed",
+        2.9665, float(edge[0]),
+        f"Band computed as [{edge[0]:.9f}, {edge[1]:.9f}] (upper edge ñ = n exactly).",
+    )
+
+
+@_statement
+def _resonance_3007(quick: bool) -> Statement:
+    from .linear import resonance_speeds
+
+    roots = resonance_speeds(PAPER, 0.01, 1.0)
+    return Statement(
+        "resonance_3007", "§4, Fig. 6",
+        "speed of the linear system resonance for ñ = 3.007 (vertex of the f_cr wedge)",
+        0.24, float(roots[0]),
+        "det(K − (nσ)²M) = 0 has exactly one root; the paper's 0.24 is not reproduced by its "
+        "own equations (0.24 would need ñ ≈ 3.032 or μ ≈ 0.0054). See docs/theory.md.",
+    )
+
+
+@_statement
+def _fcr_2993(quick: bool) -> Statement:
+    from .linear import critical_force
+
+    p = PAPER.replace(tuning=2.993)
+    s = np.linspace(0.0, 0.5, 5001)
+    fcr = np.asarray(critical_force(p, s))
+    at_res = float(np.interp(0.345, s, fcr))
+    return Statement(
+        "fcr_2993", "§4, Fig. 6",
+        "force below which the non-impacting response is feasible for ñ = 2.993",
+        0.004, at_res,
+        f"f_cr at σ = 0.345 (near resonance). f_cr is not constant: it rises from "
+        f"{fcr.min():.5f} at σ = 0 to {fcr.max():.5f} at σ = 0.5, so 'f ≈ 0.004' holds near "
+        "the resonance speed only.",
+    )
+
+
+def paper_statements(quick: bool = False) -> list[Statement]:
+    """Evaluate every statement in :data:`STATEMENTS`.
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grids where a statement needs a sweep.
+
+    Returns
+    -------
+    list of Statement
+    """
+    rows: list[Statement] = []
+    for fn in STATEMENTS:
+        out = fn(quick)
+        rows.extend(out if isinstance(out, list) else [out])
+    return rows
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
+                 elapsed: float) -> tuple[Path, Path]:
+    """Write ``report.md`` and ``report.html`` (atomically) into ``out_dir``.
+
+    Parameters
+    ----------
+    rows : list of Statement
+    out_dir : path
+    figures : list of str
+        Figure numbers written, shown as images in the report.
+    elapsed : float
+        Run time (s), recorded in the report.
+
+    Returns
+    -------
+    (Path, Path)
+        The Markdown and HTML files.
+    """
+    out = Path(out_dir)
+    md = ["# tunedimpact: the paper reproduced", "",
+          f"Computed by tunedimpact in {elapsed:.1f} s. Each row sets a quantitative statement "
+          "of the paper beside our value; 'rel. diff.' is (ours − paper)/paper.", "",
+          "| where | statement | paper | ours | rel. diff. | note |",
+          "|---|---|---|---|---|---|"]
+    for r in rows:
+        rd = r.relative_difference
+        rds = "" if math.isnan(rd) else f"{rd:+.2%}"
+        md.append(f"| {r.where} | {r.claim} | {_fmt(r.paper)} | {_fmt(r.ours)} | {rds} | "
+                  f"{r.note} |")
+    md += ["", "## Figures", ""]
+    md += [f"![Figure {n}](fig{n}.png)" for n in figures]
+    cells = "".join(
+        f"<tr><td>{html.escape(r.where)}</td><td>{html.escape(r.claim)}</td>"
+        f"<td>{html.escape(_fmt(r.paper))}</td><td>{html.escape(_fmt(r.ours))}</td>"
+        f"<td>{'' if math.isnan(r.relative_difference) else f'{r.relative_difference:+.2%}'}"
+        f"</td><td>{html.escape(r.note)}</td></tr>"
+        for r in rows
+    )
+    figs = "".join(f'<figure><img src="fig{n}.png" alt="Figure {n}" style="max-width:100%">'
+                   f"<figcaption>Figure {n}</figcaption></figure>" for n in figures)
+    page = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tunedimpact report</title>"
+        "<style>body{font-family:sans-serif;max-width:72em;margin:auto}table{border-collapse:"
+        "collapse}td,th{border:1px solid #ccc;padding:4px;vertical-align:top}</style></head>"
+        f"<body><h1>tunedimpact: the paper reproduced</h1><p>Computed in {elapsed:.1f} s.</p>"
+        "<table><tr><th>where</th><th>statement</th><th>paper</th><th>ours</th>"
+        f"<th>rel. diff.</th><th>note</th></tr>{cells}</table><h2>Figures</h2>{figs}"
+        "</body></html>"
+    )
+    paths = []
+    for name, text in (("report.md", "\n".join(md) + "\n"), ("report.html", page)):
+        path = out / name
+        fd, tmp = tempfile.mkstemp(prefix=name + ".", dir=out)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+        paths.append(path)
+    return paths[0], paths[1]
+
+
+def reproduce(out_dir: str | Path, *, quick: bool = False,
+              progress: Callable[[str], None] | None = None) -> dict[str, list[Path]]:
+    """Write every registered figure and the statement report into ``out_dir``.
+
+    Re-running overwrites the same files (each written atomically), so the command is
+    idempotent.
+
+    Parameters
+    ----------
+    out_dir : path
+        Created if missing.
+    quick : bool
+        Reduced grids (for tests and previews).
+    progress : callable, optional
+        Called with a short description before each step.
+
+    Returns
+    -------
+    dict
+        ``{"figures": [...], "report": [...]}`` paths written.
+    """
+    from .figures import FIGURES, make_figure
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, list[Path]] = {"figures": [], "report": []}
+    numbers = sorted(FIGURES, key=int)
+    for n in numbers:
+        if progress:
+            progress(f"figure {n}: {FIGURES[n].title}")
+        written["figures"] += make_figure(n, out, quick=quick)
+    if progress:
+        progress("statements of the paper")
+    rows = paper_statements(quick=quick)
+    written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0))
+    return written
