@@ -1,0 +1,154 @@
+"""``tunedimpact orbits``: symmetric impacting orbits over a σ range and their bifurcations."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ._app import UserError, app
+from ._common import (
+    AlphaOpt,
+    DeltaOpt,
+    DesignOpt,
+    ForceOpt,
+    GammaOpt,
+    ImpactLawOpt,
+    JsonOpt,
+    MassRatioOpt,
+    OrderOpt,
+    RestitutionOpt,
+    TuningOpt,
+    Zeta1Opt,
+    Zeta2Opt,
+    parameters_from_cli,
+)
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@app.command("orbits")
+def orbits_command(
+    design: DesignOpt = None,
+    mass_ratio: MassRatioOpt = None,
+    alpha: AlphaOpt = None,
+    delta: DeltaOpt = None,
+    tuning: TuningOpt = None,
+    gamma: GammaOpt = None,
+    order: OrderOpt = None,
+    restitution: RestitutionOpt = None,
+    force: ForceOpt = None,
+    zeta1: Zeta1Opt = None,
+    zeta2: Zeta2Opt = None,
+    impact_law: ImpactLawOpt = None,
+    sigma_min: Annotated[float, typer.Option("--sigma-min", help="Lowest σ.")] = 0.30,
+    sigma_max: Annotated[float, typer.Option("--sigma-max", help="Highest σ.")] = 0.40,
+    points: Annotated[int, typer.Option("--points", help="σ grid points (≥ 2).")] = 2000,
+    period: Annotated[int, typer.Option("--period", help="N (odd): flights of N·T/2.")] = 1,
+    rows: Annotated[int, typer.Option("--rows", help="Rows of the orbit table shown.")] = 15,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the curve (netCDF).")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write a Fig. 8 style PNG.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Symmetric impacting orbits on a σ grid (Section 4) and the located bifurcations.
+
+    Parameters come from --design and/or the options (default: the paper's Fig. 8 set with
+    e = 0.8, f = 0.005). The table shows, at evenly spaced σ, each root of the matching
+    conditions with its impact state, peak |x|, non-penetration and stability; the second
+    table lists grazings, folds and stability changes located to ~1e-12 in σ.
+    """
+    from ..figures import write_dataset
+    from ..orbits import bifurcations_dataset, locate_bifurcations, response_curve
+
+    params, _design = parameters_from_cli(
+        design, mass_ratio=mass_ratio, alpha=alpha, delta=delta, tuning=tuning, gamma=gamma,
+        order=order, restitution=restitution, force=force, zeta1=zeta1, zeta2=zeta2,
+        impact_law=impact_law,
+    )
+    if not (0 < sigma_min < sigma_max) or not math.isfinite(sigma_max):
+        raise UserError(f"--sigma-min/--sigma-max: need 0 < min < max (got {sigma_min}, "
+                        f"{sigma_max})")
+    if points < 2:
+        raise UserError(f"--points {points}: need at least 2")
+    sig = np.linspace(sigma_min, sigma_max, points)
+    ds = response_curve(params, sig, period=period)
+    recs = locate_bifurcations(params, sig, period=period, curve=ds)
+    if out is not None:
+        ev = bifurcations_dataset(recs)
+        full = ds.copy()
+        for name in ("kind", "sigma", "branch"):
+            full[f"event_{name}"] = ev[name]
+        write_dataset(full, out)
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..figures.orbits import plot_fig8
+
+        full = ds.copy()
+        ev = bifurcations_dataset(recs)
+        for name in ("kind", "sigma", "branch"):
+            full[f"event_{name}"] = ev[name]
+        fig = plot_fig8(full)
+        fig.suptitle(f"Symmetric orbits (N = {period})", fontsize=10)
+        fig.savefig(plot, dpi=150)
+        plt.close(fig)
+    pick = np.unique(np.linspace(0, points - 1, max(1, min(rows, points))).round().astype(int))
+    orbit_rows = []
+    for i in pick:
+        for br in range(ds.sizes["branch"]):
+            if not ds["exists"].values[i, br]:
+                continue
+            orbit_rows.append({
+                "sigma": float(sig[i]), "branch": br,
+                "phase": _num(ds["phase"].values[i, br]), "x0": _num(ds["x0"].values[i, br]),
+                "xdot0": _num(ds["xdot0"].values[i, br]),
+                "ydot0": _num(ds["ydot0"].values[i, br]),
+                "peak_x": _num(ds["peak_x"].values[i, br]),
+                "physical": bool(ds["physical"].values[i, br]),
+                "stable": bool(ds["stable"].values[i, br]),
+                "max_multiplier": _num(ds["max_multiplier"].values[i, br]),
+            })
+    bif_rows = [{"kind": r["kind"], "sigma": r["sigma"], "branch": r["branch"],
+                 "residual": r["residual"], "note": r["note"]} for r in recs]
+    if as_json:
+        print(json.dumps({"parameters": params.to_attrs(), "period": period,
+                          "orbits": orbit_rows, "bifurcations": bif_rows,
+                          "out": str(out) if out else None,
+                          "plot": str(plot) if plot else None}, indent=2))
+        return
+    console = Console()
+    t = Table(title=f"Symmetric orbits (N = {period}, {points} σ points; every "
+                    f"{max(1, points // max(1, rows))}th shown)")
+    for col in ("σ", "branch", "nστ₀", "x₀", "ẋ₀", "ẏ₀", "peak |x|", "physical", "stable",
+                "max|μ|"):
+        t.add_column(col, justify="right")
+    fmt = lambda v, f=".5g": "—" if v is None else format(v, f)
+    for r in orbit_rows:
+        t.add_row(f"{r['sigma']:.5f}", str(r["branch"]), fmt(r["phase"], ".4f"), fmt(r["x0"]),
+                  fmt(r["xdot0"]), fmt(r["ydot0"]), fmt(r["peak_x"]),
+                  "yes" if r["physical"] else "no", "yes" if r["stable"] else "no",
+                  fmt(r["max_multiplier"], ".4f"))
+    console.print(t)
+    b = Table(title="Located bifurcations")
+    for col in ("kind", "σ", "branch", "residual", "note"):
+        b.add_column(col)
+    for r in bif_rows:
+        b.add_row(r["kind"], f"{r['sigma']:.12f}", str(r["branch"]), f"{r['residual']:.1e}",
+                  r["note"])
+    console.print(b)
+    if out is not None:
+        console.print(f"wrote {out}")
+    if plot is not None:
+        console.print(f"wrote {plot}")

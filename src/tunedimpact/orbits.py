@@ -1,0 +1,1250 @@
+"""Impacting periodic orbits: symmetric ones from the matching conditions, any other by Newton.
+
+Symmetric orbits (paper Section 4)
+----------------------------------
+Start just after an impact at y = +1 at time τ₀ with state s₀ = (x₀, 1, ẋ₀, ẏ₀), fly for
+Δ = N·T/2 (T = 2π/(nσ), N odd) and impact at y = −1. With the impact law in its general form
+z'⁺ = z'⁻ − (1+e) ẏ⁻ u (u = :func:`tunedimpact.model.impact_direction`, so the pivot law works
+too) the orbit is symmetric when the state just after that impact is −s₀. Calling v = ẏ⁻ the
+absorber velocity just before it, the post-impact absorber velocity is −ev, hence ẏ₀ = e v,
+and the conditions read
+
+    Φ s₀ + P₁ u = (−x₀, −1, −ẋ₀ + (1+e) u_x v, v),      s₀ = (x₀, 1, ẋ₀, e v),
+
+with Φ = e^{AΔ} and P₁ = −(I + Φ)[Re S, −Im S] the forced part per unit force
+(s_p(τ) = f Re(S e^{inστ})), u = f (cos nστ₀, sin nστ₀). Written with v rather than ẏ₀ the
+system stays regular at e = 0, where ẏ₀ = 0: the absorber leaves the stop with zero relative
+velocity (which is physical only if its acceleration points inwards, checked below).
+
+These are four equations H ξ = r, linear in ξ = (x₀, ẋ₀, v, f cos nστ₀, f sin nστ₀) with H and
+r independent of the force level f — the paper's linearity. Eliminating: the solution set is
+the line ξ = ξ_p + λk (k spanning the null space of H, from the cofactors of H; ξ_p solves
+the 4×4 system left when the unknown with the largest |k_j| is set to zero), i.e. all four
+linear unknowns expressed through one free parameter exactly as in the paper's elimination,
+with the free unknown chosen per σ for conditioning.
+The last condition cos² + sin² = 1 becomes the single quadratic
+
+    |k_u|² λ² + 2 (ξ_p,u · k_u) λ + |ξ_p,u|² − f² = 0,
+
+so every symmetric orbit is found: none, or two (both roots), each with its phase
+nστ₀ = atan2(sin, cos) in the right quadrant. The discriminant is D₀ + |k_u|² f²: only the
+last step depends on f, and σ-only work is shared by all force levels.
+
+Non-penetration (Eq. 16) uses the guaranteed crossing search of :mod:`tunedimpact.flight`,
+peaks the zeros of ẋ and ẏ (:mod:`tunedimpact._orbitscan`).
+
+Stability: monodromy with saltation
+-----------------------------------
+For the flow s' = F(s, τ), an impact on h(s) = y ± 1 = 0 with reset s⁺ = R s⁻ (R = I − (1+e)
+U e_ẏᵀ, U = (0, 0, u_x, 1)), the linearised jump of a perturbation measured at a fixed time is
+
+    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h · F⁻),   F⁻ = F(s⁻, τ_i),  F⁺ = F(R s⁻, τ_i),  ∇h·F⁻ = ẏ⁻.
+
+The vector field depends on time through the forcing, but the surface and the reset do not,
+so in the extended phase space (s, τ) with τ' = 1 the time row drops out and the formula is
+the autonomous one with F evaluated at the impact time. The monodromy matrix of a cycle is
+M = Π S_i Φ(Δ_i); for the symmetric orbit both impacts give the same S (the flow is odd under
+s → −s, τ → τ + T/2), so M = K², K = −SΦ, and the Floquet multipliers are μ = κ² with κ the
+eigenvalues of the half map K. κ = +1: fold; κ = −1 (μ = +1 without a fold): symmetry breaking
+(an asymmetric orbit branches off); κ = ±i (μ = −1): period doubling; complex κ on the unit
+circle otherwise: Neimark–Sacker.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
+from .flight import FlightModel, LinearSystem
+from .model import (
+    ParameterError,
+    Parameters,
+    check_range,
+    check_sigma,
+    damping_matrix,
+    impact_direction,
+    mass_matrix,
+    modes,
+    stiffness_matrix,
+)
+
+__all__ = [
+    "BIFURCATION_KINDS",
+    "Orbit",
+    "SymmetricOrbit",
+    "bifurcating_orbit",
+    "bifurcations_dataset",
+    "follow_branch",
+    "locate_bifurcations",
+    "orbit_curve",
+    "periodic_orbit",
+    "response_curve",
+    "symmetric_orbits",
+]
+
+BIFURCATION_KINDS = (
+    "grazing_saddle_node",  # zero-velocity impact: the orbit meets the linear response, |Y| = 1
+    "grazing_loop",  # an interior loop of y touches a stop (Fig. 9c, e)
+    "fold",  # two symmetric orbits merge (κ = +1)
+    "symmetry_breaking",  # κ = −1, μ = +1: an asymmetric pair branches off
+    "period_doubling",  # κ = ±i, μ = −1
+    "neimark_sacker",  # complex μ pair leaves the unit circle
+)
+
+_MAX_ZEROS = 64
+
+
+def _check_period(period: Any) -> int:
+    if isinstance(period, bool) or not isinstance(period, int | np.integer):
+        raise ParameterError("period", period, "an odd positive integer (N half-periods)")
+    n = int(period)
+    if n < 1 or n % 2 == 0:
+        raise ParameterError(
+            "period", period,
+            "an odd positive integer: for even N the forcing is not odd under the half-cycle "
+            "shift, so the matching conditions give no periodic orbit (use periodic_orbit)",
+        )
+    return n
+
+
+def _check_impacting(p: Parameters) -> None:
+    if p.mass_ratio <= 0.0:
+        raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for impact dynamics")
+
+
+# ---------------------------------------------------------------------------------------
+# σ-only work, stacked over σ
+# ---------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Batch:
+    """Everything that depends on σ but not on the force level, for K speeds at once."""
+
+    p: Parameters
+    sigma: np.ndarray  # (K,)
+    period: int
+    omega: np.ndarray  # (K,) forcing frequency nσ
+    span: np.ndarray  # (K,) Δ = Nπ/(nσ)
+    lam: np.ndarray  # (K, 2) complex, modal exponents (upper half plane)
+    phi: np.ndarray  # (K, 2, 2) mass-normalised modes (columns)
+    phitm: np.ndarray  # (K, 2, 2) ΦᵀM: modal coordinates η = ΦᵀM z
+    zh: np.ndarray  # (K, 2) complex, z_p = Re(f zh e^{iωτ})
+    trans: np.ndarray  # (K, 4, 4) Φ(Δ)
+    acc_z: np.ndarray  # (K, 2, 2) −M⁻¹K
+    acc_v: np.ndarray  # (K, 2, 2) −M⁻¹C
+    acc_f: np.ndarray  # (2,) M⁻¹(1, 0)
+    u: np.ndarray  # (2,) impact direction
+    xi_p: np.ndarray  # (K, 5) a solution of H ξ = r
+    null: np.ndarray  # (K, 5) null vector of H
+    qa: np.ndarray  # (K,) |k_u|²
+    qb: np.ndarray  # (K,) ξ_p,u · k_u
+    qc: np.ndarray  # (K,) |ξ_p,u|²
+    regular: np.ndarray  # (K,) bool, H has full rank to working accuracy
+
+
+def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
+    e = p.restitution
+    w, phi = modes(p, sig)  # (K,2), (K,2,2)
+    zeta = np.asarray(p.damping)
+    lam = -zeta * w + 1j * w * np.sqrt(1.0 - zeta**2)
+    m = mass_matrix(p)
+    phitm = np.swapaxes(phi, -1, -2) @ m
+    omega = p.order * sig
+    span = period * np.pi / omega
+    # Harmonic response per unit force, mode by mode (modal damping: diagonal).
+    g = phi[:, 0, :]  # Φᵀ(1, 0)
+    h = g / (w**2 - omega[:, None] ** 2 + 2j * zeta * w * omega[:, None])
+    zh = np.einsum("kij,kj->ki", phi, h)
+    # Φ(Δ) in closed form: each mode's 2x2 real transition from G = e^{λΔ}/(λ − λ̄).
+    gg = np.exp(lam * span[:, None]) / (lam - lam.conj())
+    a11 = -2.0 * (gg * lam.conj()).real
+    a12 = 2.0 * gg.real
+    a21 = -2.0 * np.abs(lam) ** 2 * gg.real
+    a22 = 2.0 * (gg * lam).real
+    trans = np.empty((sig.size, 4, 4))
+    for (r, c), blk in {(0, 0): a11, (0, 1): a12, (1, 0): a21, (1, 1): a22}.items():
+        trans[:, 2 * r:2 * r + 2, 2 * c:2 * c + 2] = np.einsum("kij,kj,kjl->kil", phi, blk, phitm)
+    sh = np.concatenate([zh, 1j * omega[:, None] * zh], axis=1)  # S, (K, 4)
+    # N odd: s_p(τ₀ + Δ) = −s_p(τ₀), so s(τ₀+Δ) = Φ s₀ − (I + Φ) s_p(τ₀).
+    ipf = np.eye(4) + trans
+    p1 = np.stack([-np.einsum("kij,kj->ki", ipf, sh.real),
+                   np.einsum("kij,kj->ki", ipf, sh.imag)], axis=-1)  # (K, 4, 2)
+    ux = impact_direction(p)[0]
+    hm = np.zeros((sig.size, 4, 5))
+    hm[:, :, 0] = trans[:, :, 0]
+    hm[:, 0, 0] += 1.0
+    hm[:, :, 1] = trans[:, :, 2]
+    hm[:, 2, 1] += 1.0
+    hm[:, :, 2] = e * trans[:, :, 3]
+    hm[:, 2, 2] -= (1.0 + e) * ux
+    hm[:, 3, 2] -= 1.0
+    hm[:, :, 3:5] = p1
+    rhs = -trans[:, :, 1]
+    rhs[:, 1] -= 1.0
+    # Null vector by cofactors (generalised cross product of the four rows of H), then the
+    # paper's elimination with the best-conditioned choice of the free unknown: drop the
+    # column j with the largest |k_j| and solve the remaining 4x4 system (ξ_j = 0).
+    cols = np.array([[c for c in range(5) if c != j] for j in range(5)])
+    minors = np.linalg.det(np.moveaxis(hm[:, :, cols], 2, 1))  # (K, 5)
+    null = minors * np.array([1.0, -1.0, 1.0, -1.0, 1.0])
+    bound = np.prod(np.linalg.norm(hm, axis=2), axis=1)  # Hadamard bound on each minor
+    knorm = np.linalg.norm(null, axis=1)
+    regular = knorm > 1e-13 * bound
+    null = null / np.where(knorm > 0, knorm, 1.0)[:, None]
+    jfree = np.argmax(np.abs(null), axis=1)
+    sub = np.take_along_axis(hm, cols[jfree][:, None, :], axis=2)  # (K, 4, 4)
+    sub = np.where(regular[:, None, None], sub, np.eye(4))
+    sol = np.linalg.solve(sub, rhs[..., None])[..., 0]
+    xi_p = np.zeros((sig.size, 5))
+    np.put_along_axis(xi_p, cols[jfree], sol, axis=1)
+    ku, pu = null[:, 3:5], xi_p[:, 3:5]
+    mi = np.linalg.inv(m)
+    kmat = stiffness_matrix(p, sig)
+    cmat = damping_matrix(p, sig)
+    return _Batch(
+        p=p, sigma=sig, period=period, omega=omega, span=span, lam=lam, phi=phi, phitm=phitm,
+        zh=zh, trans=trans, acc_z=-(mi @ kmat), acc_v=-(mi @ cmat), acc_f=mi[:, 0].copy(),
+        u=impact_direction(p), xi_p=xi_p, null=null,
+        qa=np.einsum("ki,ki->k", ku, ku), qb=np.einsum("ki,ki->k", pu, ku),
+        qc=np.einsum("ki,ki->k", pu, pu), regular=regular,
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# force-level work: the quadratic, then checks and multipliers for every root
+# ---------------------------------------------------------------------------------------
+def _roots(b: _Batch, forces: np.ndarray) -> dict[str, np.ndarray]:
+    """Both roots of the quadratic for every (σ, f); arrays of shape (K, F, 2), NaN if none."""
+    f2 = forces[None, :] ** 2
+    qa, qb = b.qa[:, None], b.qb[:, None]
+    qc = b.qc[:, None] - f2
+    disc = qb**2 - qa * qc
+    ok = (disc >= 0.0) & b.regular[:, None] & (qa > 0.0)
+    sq = np.sqrt(np.where(ok, disc, np.nan))
+    # Cancellation-free pair: q = −(b + sign(b)√D), roots q/a and c/q.
+    qq = -(qb + np.copysign(sq, qb))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1 = qq / qa
+        r2 = np.where(qq != 0.0, qc / qq, r1)
+    lamr = np.stack([r1, r2], axis=-1)  # (K, F, 2)
+    xi = b.xi_p[:, None, None, :] + lamr[..., None] * b.null[:, None, None, :]
+    # Branch 0: the larger impact speed (more negative v); continuous through σ.
+    order = np.argsort(np.where(np.isnan(xi[..., 2]), np.inf, xi[..., 2]), axis=-1)
+    xi = np.take_along_axis(xi, order[..., None], axis=-2)
+    phase = np.mod(np.arctan2(xi[..., 4], xi[..., 3]), 2.0 * np.pi)
+    return {
+        "x0": xi[..., 0], "xdot0": xi[..., 1], "v": xi[..., 2], "phase": phase,
+        "disc": disc / np.maximum(qa, 1e-300),
+    }
+
+
+def _flight_coefficients(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray]):
+    """Exponential-sum coefficients of x(τ), y(τ) on each first half flight."""
+    e = b.p.restitution
+    f = forces[None, :, None]
+    ph = r["phase"]
+    eph = np.exp(1j * ph)[..., None]  # (K,F,2,1)
+    zh = b.zh[:, None, None, :]
+    zp = (f[..., None] * zh * eph).real
+    zdp = (f[..., None] * 1j * b.omega[:, None, None, None] * zh * eph).real
+    z0 = np.stack([r["x0"], np.ones_like(r["x0"])], axis=-1)
+    zd0 = np.stack([r["xdot0"], e * r["v"]], axis=-1)
+    ptm = b.phitm[:, None, None]
+    eta = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(ptm, zp.shape + (2,)), z0 - zp)
+    etad = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(ptm, zp.shape + (2,)), zd0 - zdp)
+    lam = b.lam[:, None, None, :]
+    amp = (etad - lam.conj() * eta) / (lam - lam.conj())
+    phi = b.phi[:, None, None]
+    dx = 2.0 * amp * phi[..., 0, :]
+    dy = 2.0 * amp * phi[..., 1, :]
+    px = f * b.zh[:, None, None, 0]
+    py = f * b.zh[:, None, None, 1]
+    return dx, dy, np.broadcast_to(lam, dx.shape), px * np.ones_like(ph), py * np.ones_like(ph)
+
+
+def _multipliers(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray], which: np.ndarray):
+    """Eigenvalues κ of the half map K = −SΦ(Δ), shape (K, F, 2, 4), where ``which``."""
+    e = b.p.restitution
+    ux = b.u[0]
+    x0, xd0, v = r["x0"], r["xdot0"], r["v"]
+    f = np.broadcast_to(forces[None, :, None], x0.shape)
+    cos1 = -np.cos(r["phase"])  # forcing at the impact τ₀ + Δ (N odd)
+    zm = np.stack([-x0, -np.ones_like(x0)], axis=-1)
+    vm = np.stack([-xd0 + (1.0 + e) * ux * v, v], axis=-1)
+    vp = np.stack([-xd0, -e * v], axis=-1)
+    az = b.acc_z[:, None, None]
+    av = b.acc_v[:, None, None]
+    base = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(az, zm.shape + (2,)), zm)
+    base = base + (f * cos1)[..., None] * b.acc_f
+    accm = base + np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(av, vm.shape + (2,)), vm)
+    accp = base + np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(av, vp.shape + (2,)), vp)
+    fm = np.concatenate([vm, accm], axis=-1)
+    fp = np.concatenate([vp, accp], axis=-1)
+    uvec = np.array([0.0, 0.0, ux, 1.0])
+    rmat = np.eye(4) - (1.0 + e) * np.outer(uvec, [0.0, 0.0, 0.0, 1.0])
+    rfm = fm - (1.0 + e) * fm[..., 3:4] * uvec
+    with np.errstate(divide="ignore", invalid="ignore"):
+        col = (fp - rfm) / v[..., None]
+    salt = np.broadcast_to(rmat, x0.shape + (4, 4)).copy()
+    salt[..., :, 1] += col
+    kmat = -(salt @ b.trans[:, None, None])
+    good = which & np.isfinite(kmat).all(axis=(-1, -2))
+    kap = np.full(x0.shape + (4,), np.nan + 0j)
+    if good.any():
+        kap[good] = np.linalg.eigvals(kmat[good])
+    return kap, kmat
+
+
+def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[str, np.ndarray]:
+    """All orbit quantities for K speeds × F forces × 2 roots."""
+    r = _roots(b, forces)
+    dx, dy, lam, px, py = _flight_coefficients(b, forces, r)
+    shape = r["x0"].shape
+    t0 = r["phase"] / b.omega[:, None, None]
+    t1 = t0 + b.span[:, None, None]
+    om = np.broadcast_to(b.omega[:, None, None], shape)
+    exists = np.isfinite(r["x0"])
+    # A root with ẏ⁻ ≥ 0 arrives at the stop from outside: it is not a motion of the system,
+    # so its flight is not scanned and its multipliers are not computed (left NaN).
+    sign_ok = exists & (r["v"] < 0.0)
+    sel = np.nonzero(sign_ok.ravel())[0]
+    interior = np.zeros(sign_ok.size, dtype=np.int8)
+    peak_x = np.full(sign_ok.size, np.nan)
+    loop_y = np.full(sign_ok.size, np.nan)
+    loop_t = np.full(sign_ok.size, np.nan)
+    if sel.size:
+        flat = lambda a, m=1: np.ascontiguousarray(
+            a.reshape((sign_ok.size, m) if m > 1 else sign_ok.size)[sel])
+        res = scan_flights(flat(dx, 2), flat(dy, 2), flat(lam, 2), flat(px), flat(py),
+                           flat(om), flat(t0), flat(t1), _MAX_ZEROS)
+        interior[sel], peak_x[sel], loop_y[sel], loop_t[sel] = res
+    out = dict(r)
+    out.update(
+        t0=t0, exists=exists, sign_ok=sign_ok,
+        physical=sign_ok & (interior.reshape(shape) == 1),
+        peak_x=peak_x.reshape(shape), loop_y=loop_y.reshape(shape),
+        loop_t=loop_t.reshape(shape), ydot0=b.p.restitution * r["v"],
+    )
+    out["peak_y"] = np.maximum(1.0, out["loop_y"])
+    if stability:
+        kap, kmat = _multipliers(b, forces, r, sign_ok)
+        # Sort by modulus, largest first, so multipliers[..., 0] decides stability.
+        idx = np.argsort(-np.nan_to_num(np.abs(kap), nan=-1.0), axis=-1)
+        kap = np.take_along_axis(kap, idx, axis=-1)
+        out["kappa"] = kap
+        out["half_map"] = kmat
+        out["multipliers"] = kap**2
+        out["max_multiplier"] = np.abs(kap[..., 0]) ** 2
+        out["stable"] = exists & (out["max_multiplier"] < 1.0)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# public data types
+# ---------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True, eq=False)
+class Orbit:
+    """A periodic impacting motion described by its impacts.
+
+    Attributes
+    ----------
+    params : Parameters
+    sigma : float
+        Rotor speed σ.
+    times : ndarray (k,)
+        Impact times τ_i (dimensionless), increasing, within one cycle.
+    states : ndarray (k, 4)
+        States (x, y, ẋ, ẏ) just *after* each impact; y = ±1.
+    stops : ndarray (k,) of int
+        +1 or −1, the stop hit at each impact.
+    periods : int
+        Forcing periods per cycle k' (the cycle lasts k'·T, T = 2π/(nσ)).
+    multipliers : ndarray (4,) complex
+        Floquet multipliers (eigenvalues of the monodromy matrix over k'·T), largest first.
+    physical : bool
+        Every flight stays strictly inside the stops (Eq. 16), every impact arrives towards
+        its stop and leaves it.
+    stable : bool
+        All multipliers inside the unit circle.
+    peak_x : float
+        max |x| over the cycle.
+    residual : float
+        Max-norm of the periodicity conditions at the solution.
+    """
+
+    params: Parameters
+    sigma: float
+    times: np.ndarray
+    states: np.ndarray
+    stops: np.ndarray
+    periods: int
+    multipliers: np.ndarray
+    physical: bool
+    stable: bool
+    peak_x: float
+    residual: float
+
+    @property
+    def period_time(self) -> float:
+        """Duration of the cycle, k'·2π/(nσ)."""
+        return self.periods * 2.0 * math.pi / (self.params.order * self.sigma)
+
+    def monodromy(self) -> np.ndarray:
+        """Monodromy matrix Π S_i Φ(Δ_i) based just after the first impact (4×4)."""
+        return _general_monodromy(self.params, self.sigma, self.times, self.states, self.stops,
+                                  self.periods)
+
+    def trajectory(self, points: int = 400) -> xr.Dataset:
+        """The closed-form motion over one cycle, sampled at ``points`` times per flight."""
+        fm = _flight_model(self.params, self.sigma)
+        k = len(self.times)
+        ts, ss = [], []
+        for i in range(k):
+            ta = self.times[i]
+            tb = self.times[i + 1] if i + 1 < k else self.times[0] + self.period_time
+            t = np.linspace(ta, tb, points)
+            ts.append(t)
+            ss.append(fm.state(ta, self.states[i], t))
+        t = np.concatenate(ts)
+        s = np.concatenate(ss)
+        return _trajectory_dataset(t, s, self)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SymmetricOrbit(Orbit):
+    """A symmetric two-impact orbit of the matching conditions (one root of the quadratic).
+
+    Besides the :class:`Orbit` fields:
+
+    Attributes
+    ----------
+    period_n : int
+        N: each flight lasts N·T/2 (the cycle N·T).
+    branch : int
+        0 for the root with the larger impact speed |ẏ⁻|, 1 for the other.
+    phase : float
+        Forcing phase nστ₀ mod 2π (rad) just after the impact at y = +1.
+    x0, xdot0, ydot0 : float
+        x, ẋ, ẏ just after the impact at y = +1 (ẏ₀ = e ẏ⁻).
+    ydot_minus : float
+        ẏ⁻, the absorber velocity just before the impact at y = −1 (< 0 when physical).
+    sign_ok : bool
+        ẏ⁻ < 0 (the orbit arrives at the stop from inside).
+    peak_y : float
+        max |y| over the cycle (1 for a physical orbit; > 1 shows how far it penetrates).
+    loop_y : float
+        Largest |y| at an interior stationary point (interior loop), 0 if none.
+    kappa : ndarray (4,) complex
+        Eigenvalues of the half map (multipliers = kappa²).
+    """
+
+    period_n: int = 1
+    branch: int = 0
+    phase: float = math.nan
+    x0: float = math.nan
+    xdot0: float = math.nan
+    ydot0: float = math.nan
+    ydot_minus: float = math.nan
+    sign_ok: bool = False
+    peak_y: float = math.nan
+    loop_y: float = math.nan
+    kappa: np.ndarray = dataclasses.field(default_factory=lambda: np.full(4, np.nan + 0j))
+
+
+def _trajectory_dataset(t: np.ndarray, s: np.ndarray, orbit: Orbit) -> xr.Dataset:
+    names = [("x", "blade angle x = θ/ψ₀"), ("y", "absorber angle y = ψ/ψ₀"),
+             ("xdot", "blade velocity ẋ"), ("ydot", "absorber velocity ẏ")]
+    data = {nm: ("tau", s[:, i], {"long_name": ln, "units": "psi0" if i < 2 else "psi0 omega0"})
+            for i, (nm, ln) in enumerate(names)}
+    attrs = dict(orbit.params.to_attrs())
+    attrs.update(sigma=float(orbit.sigma), periods=int(orbit.periods))
+    return xr.Dataset(data, coords={"tau": ("tau", t, {"long_name": "time τ = ω₀t"})},
+                      attrs=attrs)
+
+
+def symmetric_orbits(
+    params: Parameters, sigma: Any, period: int = 1, *, force: float | None = None
+) -> list[SymmetricOrbit] | list[list[SymmetricOrbit]]:
+    """All symmetric two-impact periodic orbits at rotor speed(s) σ (paper Section 4).
+
+    Parameters
+    ----------
+    params : Parameters
+        μ > 0; any impact law, restitution 0 ≤ e ≤ 1 and modal damping.
+    sigma : float or array_like
+        σ > 0. A scalar gives a list of orbits, an array a list of such lists.
+    period : int
+        N, odd: each flight lasts N·T/2 (N = 1 is the paper's period-one motion).
+    force : float, optional
+        Force level f (default ``params.force``).
+
+    Returns
+    -------
+    list of SymmetricOrbit
+        The 0 or 2 roots of the matching conditions, branch 0 first; non-physical ones
+        included (see ``physical``).
+
+    Examples
+    --------
+    >>> p = Parameters(restitution=0.8, force=0.005)
+    >>> orbits = symmetric_orbits(p, 0.34)
+    >>> [o.branch for o in orbits]
+    [0, 1]
+    >>> bool(orbits[0].physical and orbits[0].stable)
+    True
+    """
+    _check_impacting(params)
+    n = _check_period(period)
+    f = params.force if force is None else check_range("force", force, 0.0)
+    scalar = np.ndim(sigma) == 0
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).ravel()
+    b = _batch(params, sig, n)
+    out = _evaluate(b, np.array([f]))
+    result = []
+    for k in range(sig.size):
+        row = []
+        for br in range(2):
+            if out["exists"][k, 0, br]:
+                row.append(_make_symmetric(params, b, out, k, 0, br, f))
+        result.append(row)
+    return result[0] if scalar else result
+
+
+def _make_symmetric(p, b, out, k, j, br, f) -> SymmetricOrbit:
+    idx = (k, j, br)
+    x0, xd0, v = float(out["x0"][idx]), float(out["xdot0"][idx]), float(out["v"][idx])
+    e = p.restitution
+    s0 = np.array([x0, 1.0, xd0, e * v])
+    t0 = float(out["t0"][idx])
+    span = float(b.span[k])
+    pf = p if f == p.force else p.replace(force=f)
+    kap = out["kappa"][idx]
+    return SymmetricOrbit(
+        params=pf, sigma=float(b.sigma[k]), times=np.array([t0, t0 + span]),
+        states=np.stack([s0, -s0]), stops=np.array([1, -1]), periods=b.period,
+        multipliers=kap**2, physical=bool(out["physical"][idx]), stable=bool(out["stable"][idx]),
+        peak_x=float(out["peak_x"][idx]), residual=_symmetric_residual(b, k, f, x0, xd0, v,
+                                                                       float(out["phase"][idx])),
+        period_n=b.period, branch=br, phase=float(out["phase"][idx]), x0=x0, xdot0=xd0,
+        ydot0=e * v, ydot_minus=v, sign_ok=bool(out["sign_ok"][idx]),
+        peak_y=float(out["peak_y"][idx]), loop_y=float(out["loop_y"][idx]), kappa=kap,
+    )
+
+
+def _symmetric_residual(b: _Batch, k, f, x0, xd0, v, phase) -> float:
+    xi = np.array([x0, xd0, v, f * math.cos(phase), f * math.sin(phase)])
+    hm_rhs = _matching_system(b, k)
+    return float(np.max(np.abs(hm_rhs[0] @ xi - hm_rhs[1])))
+
+
+def _matching_system(b: _Batch, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H, r) at speed index k, rebuilt from Φ and the null-space data (for residuals)."""
+    e = b.p.restitution
+    ux = b.u[0]
+    trans = b.trans[k]
+    sh = np.concatenate([b.zh[k], 1j * b.omega[k] * b.zh[k]])
+    ipf = np.eye(4) + trans
+    p1 = -np.stack([ipf @ sh.real, -(ipf @ sh.imag)], axis=-1)
+    hm = np.zeros((4, 5))
+    hm[:, 0] = trans[:, 0] + np.eye(4)[0]
+    hm[:, 1] = trans[:, 2] + np.eye(4)[2]
+    hm[:, 2] = e * trans[:, 3] - (1.0 + e) * ux * np.eye(4)[2] - np.eye(4)[3]
+    hm[:, 3:5] = p1
+    rhs = -trans[:, 1] - np.eye(4)[1]
+    return hm, rhs
+
+
+# ---------------------------------------------------------------------------------------
+# response curves
+# ---------------------------------------------------------------------------------------
+def _da(values, dims, long_name, units="1"):
+    return (dims, np.asarray(values), {"long_name": long_name, "units": units})
+
+
+def response_curve(
+    params: Parameters,
+    sigma: Any,
+    forces: Any = None,
+    *,
+    period: int | Sequence[int] = 1,
+    stability: bool = True,
+) -> xr.Dataset:
+    """Symmetric impacting orbits and the linear references over a grid of rotor speeds.
+
+    Parameters
+    ----------
+    params : Parameters
+    sigma : array_like
+        σ > 0, one-dimensional.
+    forces : float or array_like, optional
+        Force levels f ≥ 0 (default ``params.force``). With several, a ``force`` dimension
+        is added; the σ-only work (modes, Φ(Δ), the matching matrix and its null space) is
+        done once and only the quadratic and the per-orbit checks are repeated.
+    period : int or sequence of int
+        Odd N values; the ``branch`` dimension holds both roots for each N.
+    stability : bool
+        Compute Floquet multipliers (default True).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``sigma``, ``branch`` (+ ``force`` if several, + ``multiplier``).
+        Orbit variables (NaN where the root does not exist): ``phase`` (nστ₀ mod 2π), ``t0``,
+        ``x0``, ``xdot0``, ``ydot0``, ``ydot_minus``, ``peak_x``, ``peak_y``, ``loop_y``,
+        ``exists``, ``sign_ok``, ``physical``, ``stable`` (int8 flags), ``max_multiplier``,
+        ``multiplier_real`` / ``multiplier_imag``. Linear references on ``sigma`` (and
+        ``force``): ``X_linear``, ``Y_linear`` (non-impacting amplitudes |X|, |Y|),
+        ``f_cr`` (impact threshold, f/|Y|), ``impacts_required`` (|Y| > 1),
+        ``X_locked`` (absorber-locked |x|, Section 3.1).
+    """
+    from . import linear
+
+    _check_impacting(params)
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
+    if sig.ndim != 1:
+        raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
+    several = forces is not None and np.ndim(forces) > 0
+    fs = np.atleast_1d(np.asarray(params.force if forces is None else forces, dtype=float))
+    for fi in fs:
+        check_range("force", fi, 0.0)
+    periods = [_check_period(period)] if np.ndim(period) == 0 else [_check_period(q) for q in period]
+    parts: dict[str, list[np.ndarray]] = {}
+    for n in periods:
+        b = _batch(params, sig, n)
+        out = _evaluate(b, fs, stability=stability)
+        for key in ("phase", "t0", "x0", "xdot0", "ydot0", "v", "peak_x", "peak_y", "loop_y",
+                    "exists", "sign_ok", "physical"):
+            parts.setdefault(key, []).append(out[key])
+        if stability:
+            parts.setdefault("stable", []).append(out["stable"])
+            parts.setdefault("max_multiplier", []).append(out["max_multiplier"])
+            parts.setdefault("mult", []).append(out["multipliers"])
+    cat = {k: np.concatenate(v, axis=2) for k, v in parts.items()}
+    dims = ("sigma", "force", "branch")
+    names = {
+        "phase": ("forcing phase nστ₀ mod 2π at the +1 impact", "rad"),
+        "t0": ("impact time τ₀ in [0, T)", "1/omega0"),
+        "x0": ("blade angle x₀ at the impact", "psi0"),
+        "xdot0": ("blade velocity ẋ₀ just after the impact", "psi0 omega0"),
+        "ydot0": ("absorber velocity ẏ₀ just after the impact", "psi0 omega0"),
+        "v": ("absorber velocity ẏ⁻ just before the impact at y = −1", "psi0 omega0"),
+        "peak_x": ("peak blade amplitude max|x| over the cycle", "psi0"),
+        "peak_y": ("peak absorber amplitude max|y| over the cycle", "psi0"),
+        "loop_y": ("largest |y| at an interior stationary point", "psi0"),
+        "max_multiplier": ("largest Floquet multiplier modulus", "1"),
+    }
+    data: dict[str, Any] = {}
+    for key, (ln, un) in names.items():
+        if key in cat:
+            data["ydot_minus" if key == "v" else key] = _da(cat[key], dims, ln, un)
+    for key, ln in (("exists", "root of the matching conditions exists"),
+                    ("sign_ok", "ẏ⁻ < 0 (arrives at the stop from inside)"),
+                    ("physical", "non-penetrating (Eq. 16) and sign conditions"),
+                    ("stable", "all Floquet multipliers inside the unit circle")):
+        if key in cat:
+            data[key] = _da(cat[key].astype(np.int8), dims, ln)
+    if stability:
+        data["multiplier_real"] = _da(cat["mult"].real, dims + ("multiplier",),
+                                      "Floquet multipliers (real part), largest first")
+        data["multiplier_imag"] = _da(cat["mult"].imag, dims + ("multiplier",),
+                                      "Floquet multipliers (imaginary part)")
+    # Linear references: proportional to f, computed once at f = 1.
+    xc, yc = linear.complex_amplitudes(params, sig, force=1.0)
+    xa, ya = np.abs(xc), np.abs(yc)
+    ref = np.abs(linear.locked_response(params.replace(force=1.0), sig))
+    data["X_linear"] = _da(np.outer(xa, fs), ("sigma", "force"),
+                           "non-impacting blade amplitude |X|", "psi0")
+    data["Y_linear"] = _da(np.outer(ya, fs), ("sigma", "force"),
+                           "non-impacting absorber amplitude |Y|", "psi0")
+    data["impacts_required"] = _da((np.outer(ya, fs) > 1.0).astype(np.int8), ("sigma", "force"),
+                                   "|Y| > 1: the linear response would hit the stops")
+    with np.errstate(divide="ignore"):
+        data["f_cr"] = _da(1.0 / ya, ("sigma",), "impact threshold f_cr = f/|Y|")
+    data["X_locked"] = _da(np.outer(ref, fs), ("sigma", "force"),
+                           "blade amplitude with the absorber locked |X_ref|", "psi0")
+    br_period = np.repeat(periods, 2)
+    br_root = np.tile([0, 1], len(periods))
+    coords = {
+        "sigma": ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"}),
+        "force": ("force", fs, {"long_name": "force amplitude f"}),
+        "branch": ("branch", np.arange(2 * len(periods)),
+                   {"long_name": "root index (2 per period N)"}),
+        "period_n": ("branch", br_period, {"long_name": "N, half-periods per flight"}),
+        "root": ("branch", br_root, {"long_name": "0: larger impact speed, 1: smaller"}),
+    }
+    attrs = dict(params.to_attrs())
+    attrs["title"] = "Symmetric impacting orbits vs rotor speed"
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    if not several:
+        ds = ds.isel(force=0)
+    return ds
+
+
+# ---------------------------------------------------------------------------------------
+# bifurcations
+# ---------------------------------------------------------------------------------------
+def _point(params: Parameters, sigma: float, period: int, stability: bool = True):
+    b = _batch(params, np.array([sigma]), period)
+    return b, _evaluate(b, np.array([params.force]), stability=stability)
+
+
+def _brent(fun, a: float, b: float) -> float:
+    from scipy.optimize import brentq
+
+    return float(brentq(fun, a, b, xtol=1e-15, rtol=1e-15, maxiter=200))
+
+
+def _classify(kappa: complex) -> str:
+    if abs(kappa.imag) < 1e-4 * max(1.0, abs(kappa)):
+        return "fold" if kappa.real > 0 else "symmetry_breaking"
+    if abs(kappa.real) < 1e-4:
+        return "period_doubling"
+    return "neimark_sacker"
+
+
+def locate_bifurcations(
+    params: Parameters, sigma: Any, *, period: int = 1, curve: xr.Dataset | None = None
+) -> list[dict[str, Any]]:
+    """Locate the bifurcations of the symmetric orbits on a σ interval to ~1e-12.
+
+    The grid brackets sign changes; each is then solved by Brent's method on a smooth
+    function evaluated in closed form:
+
+    * ``grazing_saddle_node`` — ẏ⁻ = 0 on a branch: a zero-velocity impact, where the
+      impacting orbit meets the non-impacting response (|Y| = 1; the record gives
+      ``sigma_Y1``, the root of |Y(σ)| = 1 nearby, as an independent check);
+    * ``grazing_loop`` — max |y| over the interior stationary points of the open flight
+      equals 1 (a tangency: y = ±1 with ẏ = 0, both conditions solved);
+    * ``fold`` — the discriminant of the quadratic vanishes (two roots merge);
+    * a multiplier leaving the unit circle, classified from the half-map eigenvalue κ
+      (``fold``, ``symmetry_breaking``, ``period_doubling``, ``neimark_sacker``).
+
+    Parameters
+    ----------
+    params : Parameters
+    sigma : array_like
+        Increasing grid, fine enough to separate neighbouring events.
+    period : int
+        Odd N.
+    curve : Dataset, optional
+        A :func:`response_curve` on the same grid (for reuse).
+
+    Returns
+    -------
+    list of dict
+        Records with ``kind``, ``sigma``, ``branch`` (−1 for a fold), ``residual`` (value
+        of the solved function at the root), ``multiplier`` (the critical μ, complex or
+        NaN), ``physical_below`` / ``physical_above`` and ``stable_below`` /
+        ``stable_above`` (the orbit at σ(1 ∓ 10⁻⁶)) and ``note``; sorted by σ.
+    """
+    from . import linear
+
+    n = _check_period(period)
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
+    if np.any(np.diff(sig) <= 0):
+        raise ParameterError("sigma", "grid", "strictly increasing")
+    ds = curve if curve is not None else response_curve(params, sig, period=n)
+    recs: list[dict[str, Any]] = []
+
+    def at(s: float, key: str, br: int) -> float:
+        _, out = _point(params, s, n, stability=key in ("max_multiplier",))
+        return float(out[key][0, 0, br])
+
+    def add(kind, s, br, resid, note="", mult=complex(np.nan, np.nan)):
+        rec = {"kind": kind, "sigma": s, "branch": br, "residual": resid, "multiplier": mult, "note": note}
+        j = max(br, 0)
+        # The orbit's flags just below and just above the event (at the root they are
+        # borderline by definition).
+        for side, ds_ in (("below", -1e-6), ("above", 1e-6)):
+            _, out = _point(params, s * (1.0 + ds_), n)
+            rec[f"physical_{side}"] = bool(out["physical"][0, 0, j])
+            rec[f"stable_{side}"] = bool(out["stable"][0, 0, j])
+        recs.append(rec)
+
+    def brackets(values: np.ndarray):
+        ok = np.isfinite(values[:-1]) & np.isfinite(values[1:])
+        return np.nonzero(ok & (np.sign(values[:-1]) * np.sign(values[1:]) < 0))[0]
+
+    # Folds: discriminant of the quadratic (branch independent).
+    b = _batch(params, sig, n)
+    r = _roots(b, np.array([params.force]))
+    disc = np.where(b.regular, r["disc"][:, 0], np.nan)
+    for i in brackets(disc):
+        s = _brent(lambda x: float(_roots(_batch(params, np.array([x]), n),
+                                          np.array([params.force]))["disc"][0, 0]),
+                   sig[i], sig[i + 1])
+        add("fold", s, -1, float(_roots(_batch(params, np.array([s]), n),
+                                        np.array([params.force]))["disc"][0, 0]),
+            note="two symmetric orbits merge (discriminant = 0)", mult=complex(1.0, 0.0))
+    for br in range(2):
+        v = ds["ydot_minus"].values[:, br]
+        for i in brackets(v):
+            s = _brent(lambda x, br=br: at(x, "v", br), sig[i], sig[i + 1])
+            yabs = lambda x: float(np.abs(linear.complex_amplitudes(params, x)[1])) - 1.0
+            s_y = math.nan
+            if np.sign(yabs(sig[i])) != np.sign(yabs(sig[i + 1])):
+                s_y = _brent(yabs, sig[i], sig[i + 1])
+            add("grazing_saddle_node", s, br, at(s, "v", br),
+                note=f"zero-velocity impact; |Y(sigma)| = 1 at {s_y:.13f}")
+            recs[-1]["sigma_Y1"] = s_y
+        h = ds["loop_y"].values[:, br] - 1.0
+        h = np.where(ds["loop_y"].values[:, br] > 0, h, np.nan)
+        for i in brackets(h):
+            s = _brent(lambda x, br=br: at(x, "loop_y", br) - 1.0, sig[i], sig[i + 1])
+            res = at(s, "loop_y", br) - 1.0
+            if abs(res) < 1e-9:
+                add("grazing_loop", s, br, res,
+                    note="interior loop of y touches a stop (y = ±1, ẏ = 0)")
+        mm = ds["max_multiplier"].values[:, br] - 1.0
+        for i in brackets(mm):
+            s = _brent(lambda x, br=br: at(x, "max_multiplier", br) - 1.0, sig[i], sig[i + 1])
+            _, out = _point(params, s, n)
+            kap = complex(out["kappa"][0, 0, br, 0])
+            kind = _classify(kap)
+            add(kind, s, br, float(out["max_multiplier"][0, 0, br]) - 1.0,
+                note=f"half-map eigenvalue kappa = {kap.real:.6f}{kap.imag:+.6f}i",
+                mult=kap**2)
+    recs.sort(key=lambda d: d["sigma"])
+    return recs
+
+
+def bifurcations_dataset(records: list[dict[str, Any]]) -> xr.Dataset:
+    """The records of :func:`locate_bifurcations` as a Dataset on dimension ``event``.
+
+    Parameters
+    ----------
+    records : list of dict
+        As returned by :func:`locate_bifurcations`.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``kind``, ``sigma``, ``branch``, ``residual``, ``multiplier_real`` / ``_imag``, the
+        below/above flags (int8) and ``note``; netCDF-safe.
+    """
+    n = len(records)
+    get = lambda k, dflt=np.nan: [r.get(k, dflt) for r in records]
+    mult = np.asarray(get("multiplier", complex(np.nan, np.nan)), dtype=complex).reshape(n)
+    return xr.Dataset(
+        {
+            "kind": ("event", np.asarray(get("kind", ""), dtype=str)),
+            "sigma": ("event", np.asarray(get("sigma"), dtype=float)),
+            "branch": ("event", np.asarray(get("branch", -1), dtype=int)),
+            "residual": ("event", np.asarray(get("residual"), dtype=float)),
+            "multiplier_real": ("event", mult.real),
+            "multiplier_imag": ("event", mult.imag),
+            "physical_below": ("event", np.asarray(get("physical_below", False), dtype=np.int8)),
+            "physical_above": ("event", np.asarray(get("physical_above", False), dtype=np.int8)),
+            "stable_below": ("event", np.asarray(get("stable_below", False), dtype=np.int8)),
+            "stable_above": ("event", np.asarray(get("stable_above", False), dtype=np.int8)),
+            "note": ("event", np.asarray(get("note", ""), dtype=str)),
+        },
+        attrs={"title": "Bifurcations of the symmetric orbits"},
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# orbit curves (for overlays on simulated phase planes)
+# ---------------------------------------------------------------------------------------
+def orbit_curve(
+    params: Parameters, sigma: float, *, branch: int = 0, period: int = 1, points: int = 400
+) -> xr.Dataset:
+    """The predicted symmetric orbit over one cycle: x, y, ẋ, ẏ against τ.
+
+    Parameters
+    ----------
+    params : Parameters
+    sigma : float
+        σ > 0.
+    branch : int
+        0 (larger impact speed) or 1.
+    period : int
+        Odd N.
+    points : int
+        Samples per flight (two flights per cycle).
+
+    Returns
+    -------
+    xarray.Dataset
+        Variables ``x``, ``y``, ``xdot``, ``ydot`` on ``tau``; attrs include ``physical``,
+        ``stable`` (0/1) and ``branch``. Raises ParameterError if the root does not exist.
+    """
+    orbits = symmetric_orbits(params, float(sigma), period)
+    match = [o for o in orbits if o.branch == branch]
+    if not match:
+        raise ParameterError("sigma", sigma, f"a speed where symmetric branch {branch} exists")
+    o = match[0]
+    ds = o.trajectory(points)
+    ds.attrs.update(branch=branch, physical=int(o.physical), stable=int(o.stable))
+    return ds
+
+
+# ---------------------------------------------------------------------------------------
+# general periodic orbits: multi-segment shooting with a fixed impact sequence
+# ---------------------------------------------------------------------------------------
+_FLIGHT_CACHE: dict[tuple, FlightModel] = {}
+
+
+def _flight_model(p: Parameters, sigma: float) -> FlightModel:
+    key = (p, float(sigma))
+    fm = _FLIGHT_CACHE.get(key)
+    if fm is None:
+        if len(_FLIGHT_CACHE) > 64:
+            _FLIGHT_CACHE.clear()
+        fm = FlightModel.build(LinearSystem.from_parameters(p, float(sigma)))
+        _FLIGHT_CACHE[key] = fm
+    return fm
+
+
+def _field(fm: FlightModel, t: float, s: np.ndarray) -> np.ndarray:
+    """Vector field F(s, τ) = A s + b cos(ωτ)."""
+    sysm = fm.system
+    n = sysm.ndof
+    b = np.zeros(2 * n)
+    b[n:] = np.linalg.solve(sysm.mass, sysm.force)
+    return fm.a @ s + b * math.cos(fm.omega * t + sysm.phase)
+
+
+def _fly(fm: FlightModel, t0: float, s0: np.ndarray, t1: float) -> np.ndarray:
+    return fm.state(t0, s0, np.array([t1]))[0]
+
+
+def _reset(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
+    ux = impact_direction(p)[0]
+    uvec = np.array([0.0, 0.0, ux, 1.0])
+    rmat = np.eye(4) - (1.0 + p.restitution) * np.outer(uvec, [0.0, 0.0, 0.0, 1.0])
+    return rmat, uvec
+
+
+def _saltation(fm: FlightModel, p: Parameters, t: float, s_minus: np.ndarray) -> np.ndarray:
+    rmat, _ = _reset(p)
+    fm_ = _field(fm, t, s_minus)
+    fp = _field(fm, t, rmat @ s_minus)
+    return rmat + np.outer(fp - rmat @ fm_, np.eye(4)[1]) / s_minus[3]
+
+
+def _general_monodromy(p, sigma, times, states, stops, periods) -> np.ndarray:
+    fm = _flight_model(p, sigma)
+    tc = periods * 2.0 * math.pi / fm.omega
+    k = len(times)
+    mono = np.eye(4)
+    for i in range(k):
+        ta = times[i]
+        tb = times[i + 1] if i + 1 < k else times[0] + tc
+        sm = _fly(fm, ta, states[i], tb)
+        mono = _saltation(fm, p, tb, sm) @ fm.transition(tb - ta) @ mono
+    return mono
+
+
+def _shooting_residual(fm, p, unknowns, stops, tc):
+    """Residuals and Jacobian of the impact-sequence periodicity conditions."""
+    k = len(stops)
+    z = unknowns.reshape(k, 4)  # (τ, x, ẋ, ẏ) per impact
+    rmat, _ = _reset(p)
+    res = np.zeros(4 * k)
+    jac = np.zeros((4 * k, 4 * k))
+    free = [0, 2, 3]
+    for i in range(k):
+        j = (i + 1) % k
+        ta = z[i, 0]
+        tb = z[j, 0] + (tc if j == 0 else 0.0)
+        s_i = np.array([z[i, 1], stops[i], z[i, 2], z[i, 3]], dtype=float)
+        s_j = np.array([z[j, 1], stops[j], z[j, 2], z[j, 3]], dtype=float)
+        phi = fm.transition(tb - ta)
+        sm = _fly(fm, ta, s_i, tb)
+        d_ta = -phi @ _field(fm, ta, s_i)
+        d_tb = _field(fm, tb, sm)
+        d_si = phi[:, free]
+        rows = slice(4 * i, 4 * i + 4)
+        res[4 * i] = sm[1] - stops[j]
+        res[4 * i + 1:4 * i + 4] = (rmat @ sm)[free] - s_j[free]
+        blk_a = np.vstack([[d_ta[1], *d_si[1]], (rmat @ np.column_stack([d_ta, d_si]))[free]])
+        blk_b = np.zeros((4, 4))
+        blk_b[0, 0] = d_tb[1]
+        blk_b[1:, 0] = (rmat @ d_tb)[free]
+        blk_b[1:, 1:] -= np.eye(3)
+        jac[rows, 4 * i:4 * i + 4] += blk_a
+        jac[rows, 4 * j:4 * j + 4] += blk_b
+    return res, jac
+
+
+def _segments_physical(fm, p, times, states, stops, tc) -> tuple[bool, float]:
+    """Eq. (16) on every flight of an impact sequence, and the peak |x|."""
+    k = len(times)
+    ok = True
+    peak = 0.0
+    for i in range(k):
+        ta = times[i]
+        tb = times[i + 1] if i + 1 < k else times[0] + tc
+        j = (i + 1) % k
+        s_i = states[i]
+        sm = _fly(fm, ta, s_i, tb)
+        # Arrive towards the stop, leave away from it.
+        if sm[3] * stops[j] <= 0.0 or s_i[3] * stops[i] > 0.0 or tb <= ta:
+            ok = False
+        d, pc, c = fm.gap_coefficients(np.eye(4)[1], ta, s_i)
+        if abs(c) > 1e-12 or not no_interior_crossing(d, fm.lam, pc, fm.omega, ta, tb,
+                                                      int(stops[i]), int(stops[j])):
+            ok = False
+        dxd, pxd, _cxd = fm.gap_coefficients(np.eye(4)[2], ta, s_i)
+        times_buf = np.empty(_MAX_ZEROS)
+        m = stationary_points(np.ascontiguousarray(dxd), np.ascontiguousarray(fm.lam),
+                              complex(pxd), fm.omega, ta, tb, _MAX_ZEROS, times_buf)
+        tt = np.concatenate([[ta, tb], times_buf[:m]])
+        xs = fm.state(ta, s_i, tt)[:, 0]
+        peak = max(peak, float(np.max(np.abs(xs))))
+    return ok, peak
+
+
+def _impact_data(guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    if isinstance(guess, Orbit):
+        return guess.times.copy(), guess.states.copy(), guess.stops.copy(), guess.periods
+    if isinstance(guess, dict):
+        return (np.asarray(guess["times"], float), np.asarray(guess["states"], float),
+                np.asarray(guess["stops"], int), int(guess["periods"]))
+    if isinstance(guess, tuple | list) and len(guess) == 4:
+        t, s, st, k = guess
+        return np.asarray(t, float), np.asarray(s, float), np.asarray(st, int), int(k)
+    sim = getattr(guess, "simulation", None)
+    if sim is not None and hasattr(guess, "period_impacts"):
+        # A SteadyState of the simulator: one period of its impact log.
+        k, kf = int(guess.period_impacts), int(guess.period_forcing)
+        if k < 1 or kf < 1:
+            raise ParameterError("guess", guess.kind, "a periodic simulated steady state")
+        t = np.asarray(sim.impact_time[-k:], float)
+        pos = np.asarray(sim.impact_position[-k:], float)
+        vel = np.asarray(sim.impact_velocity_after[-k:], float)
+        return t, np.column_stack([pos, vel]), np.asarray(sim.impact_stop[-k:], int), kf
+    raise ParameterError(
+        "guess", type(guess).__name__,
+        "an Orbit, a dict or a tuple (times, states, stops, periods) of post-impact data",
+    )
+
+
+def periodic_orbit(
+    params: Parameters,
+    sigma: float,
+    guess: Any,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 40,
+) -> Orbit:
+    """Any periodic impacting motion, by Newton's method on a fixed impact sequence.
+
+    The unknowns are the impact times and the post-impact (x, ẋ, ẏ) of the k impacts of one
+    cycle (y = ±1 is fixed by the stop sequence); the conditions are that the exact flight
+    from impact i reaches the stop of impact i+1 at its time and the impact law there gives
+    its post-impact state, the last impact mapping to the first k'·T later (multi-segment
+    shooting). The Jacobian is analytic (Φ, and the vector field for the time derivatives).
+
+    Parameters
+    ----------
+    params : Parameters
+    sigma : float
+        σ > 0.
+    guess : Orbit, SteadyState, dict or tuple
+        Seed: a neighbouring :class:`Orbit` (e.g. at a nearby σ), a periodic
+        :class:`tunedimpact.simulate.SteadyState` (its last period of impacts), or post-impact data
+        ``(times, states, stops, periods)`` — e.g. the impacts of one cycle of a simulated
+        steady state. ``states`` rows are (x, y, ẋ, ẏ) just after each impact.
+    tol : float
+        Max-norm of the residual at convergence.
+    max_iter : int
+        Newton iterations (with step halving when the residual grows).
+
+    Returns
+    -------
+    Orbit
+        With multipliers, ``physical`` (Eq. 16 on every flight by the guaranteed crossing
+        search, arrival and departure directions) and ``stable``.
+
+    Raises
+    ------
+    ParameterError
+        If Newton does not converge (the message gives the residual reached).
+    """
+    _check_impacting(params)
+    s = float(check_sigma(sigma, positive=True))
+    times, states, stops, periods = _impact_data(guess)
+    if states.shape != (len(times), 4) or len(stops) != len(times) or len(times) < 1:
+        raise ParameterError("guess", states.shape, "k impacts with states of shape (k, 4)")
+    if not np.all(np.isin(stops, (-1, 1))):
+        raise ParameterError("guess.stops", stops.tolist(), "each +1 or -1")
+    fm = _flight_model(params, s)
+    tc = periods * 2.0 * math.pi / fm.omega
+    z = np.column_stack([times, states[:, 0], states[:, 2], states[:, 3]]).ravel()
+    res, jac = _shooting_residual(fm, params, z, stops, tc)
+    norm = np.max(np.abs(res))
+    for _ in range(max_iter):
+        if norm < tol:
+            break
+        step = np.linalg.lstsq(jac, -res, rcond=None)[0]
+        lam = 1.0
+        while lam > 1e-4:
+            trial = z + lam * step
+            r_t, j_t = _shooting_residual(fm, params, trial, stops, tc)
+            n_t = np.max(np.abs(r_t))
+            if n_t < norm or n_t < tol:
+                break
+            lam *= 0.5
+        z, res, jac, norm = trial, r_t, j_t, n_t
+    if not norm < max(tol, 1e-9):
+        raise ParameterError("guess", f"residual {norm:.3g} after {max_iter} iterations",
+                             "a seed close enough to a periodic orbit with this impact sequence")
+    zz = z.reshape(-1, 4)
+    times = zz[:, 0]
+    states = np.column_stack([zz[:, 1], stops.astype(float), zz[:, 2], zz[:, 3]])
+    # Normalise: first impact time in [0, T).
+    period_t = 2.0 * math.pi / fm.omega
+    shift = math.floor(times[0] / period_t) * period_t
+    times = times - shift
+    phys, peak = _segments_physical(fm, params, times, states, stops, tc)
+    mono = _general_monodromy(params, s, times, states, stops, periods)
+    mult = np.linalg.eigvals(mono)
+    mult = mult[np.argsort(-np.abs(mult))]
+    return Orbit(params=params, sigma=s, times=times, states=states, stops=stops.copy(),
+                 periods=periods, multipliers=mult, physical=phys,
+                 stable=bool(np.abs(mult[0]) < 1.0), peak_x=peak, residual=float(norm))
+
+
+def follow_branch(params: Parameters, orbit: Orbit, sigmas: Any) -> list[Orbit]:
+    """Natural-parameter continuation of an orbit along σ (each solution seeds the next).
+
+    Parameters
+    ----------
+    params : Parameters
+    orbit : Orbit
+        Starting orbit (any impact sequence).
+    sigmas : array_like
+        Speeds to visit in order, each close to the previous one.
+
+    Returns
+    -------
+    list of Orbit
+        One per speed reached; shorter than ``sigmas`` where Newton fails (e.g. at a fold).
+    """
+    out: list[Orbit] = []
+    seed: Orbit = orbit
+    for s in np.atleast_1d(check_sigma(sigmas, positive=True)):
+        try:
+            seed = periodic_orbit(params, float(s), _rescale_seed(seed, float(s)))
+        except ParameterError:
+            break
+        out.append(seed)
+    return out
+
+
+def _rescale_seed(orbit: Orbit, sigma: float) -> dict[str, Any]:
+    """Move an orbit's impact times to another σ keeping their forcing phases."""
+    ratio = orbit.sigma / sigma
+    return {"times": orbit.times * ratio, "states": orbit.states, "stops": orbit.stops,
+                "periods": orbit.periods}
+
+
+def bifurcating_orbit(
+    params: Parameters, orbit: SymmetricOrbit, *, amplitude: float = 1e-2, max_iter: int = 40
+) -> Orbit:
+    """An orbit on the branch bifurcating where a multiplier of a symmetric orbit passes ±1.
+
+    Near a half-map eigenvalue κ = −1 (μ = +1: symmetry breaking) the new branch is a
+    two-impact asymmetric orbit; near κ = ±i (μ = −1: period doubling) a four-impact orbit
+    over two cycles. Both the symmetric orbit and the new one solve the shooting equations, so
+    Newton at fixed σ falls back onto the symmetric one; instead σ is made an unknown and the
+    new orbit is fixed by its distance from the symmetric one along the critical
+    eigenvector, c·(z − z_sym) = ``amplitude`` (a bordered Newton system, the σ column by
+    central differences). The result can be continued with :func:`follow_branch`.
+
+    Parameters
+    ----------
+    params : Parameters
+    orbit : SymmetricOrbit
+        The symmetric orbit at (or near) the bifurcation, e.g. at a ``sigma`` returned by
+        :func:`locate_bifurcations`.
+    amplitude : float
+        Offset along the eigenvector (state units, > 0); its sign picks one of the pair.
+    max_iter : int
+        Newton iterations.
+
+    Returns
+    -------
+    Orbit
+        The bifurcated orbit at the σ where its offset equals ``amplitude``.
+    """
+    fm = _flight_model(params, orbit.sigma)
+    span = orbit.times[1] - orbit.times[0]
+    s0 = orbit.states[0]
+    sm = _fly(fm, orbit.times[0], s0, orbit.times[1])
+    step = _saltation(fm, params, orbit.times[1], sm) @ fm.transition(span)  # SΦ
+    kap, vecs = np.linalg.eig(-step)
+    # The critical eigenvalue is the one nearest to −1 (μ = +1) or ±i (μ = −1).
+    dist = np.minimum(np.abs(kap + 1.0), np.minimum(np.abs(kap - 1j), np.abs(kap + 1j)))
+    i = int(np.argmin(dist))
+    kind = _classify(complex(kap[i]))
+    if kind == "symmetry_breaking":
+        nimp, periods = 2, orbit.periods
+    elif kind == "period_doubling":
+        nimp, periods = 4, 2 * orbit.periods
+    else:
+        raise ParameterError("orbit", kind, "near a symmetry-breaking or period-doubling point")
+    w = vecs[:, i]
+    w = (w / w[np.argmax(np.abs(w))]).real  # real for real μ = κ²
+    base_z, dirs, stops = [], [], []
+    delta = w.copy()
+    for j in range(nimp):
+        t = orbit.times[0] + j * span
+        base = s0 if j % 2 == 0 else -s0
+        # State perturbation at fixed time → perturbation of the impact time and state.
+        fpost = _field(fm, t, base)
+        dt = -delta[1] / base[3] if base[3] != 0 else 0.0
+        dz = delta + fpost * dt
+        base_z.append([t, base[0], base[2], base[3]])
+        dirs.append([dt, dz[0], dz[2], dz[3]])
+        stops.append(1 if j % 2 == 0 else -1)
+        delta = step @ delta
+    z_ref = np.array(base_z).ravel()
+    c = np.array(dirs).ravel()
+    c = c / np.linalg.norm(c)
+    stops = np.array(stops)
+    tc0 = periods * 2.0 * math.pi / fm.omega
+    sig = orbit.sigma
+    zz = z_ref + amplitude * c
+
+    def system(zv, sg):
+        f_ = _flight_model(params, sg)
+        tcs = periods * 2.0 * math.pi / f_.omega
+        # Impact times scale with 1/σ at fixed forcing phase: unknowns are phases·(σ₀/σ).
+        scale = np.tile([orbit.sigma / sg, 1.0, 1.0, 1.0], nimp)
+        r, j = _shooting_residual(f_, params, zv * scale, stops, tcs)
+        return r, j * scale
+
+    norm = np.inf
+    for _ in range(max_iter):
+        r, j = system(zz, sig)
+        h = 1e-7 * sig
+        dr = (system(zz, sig + h)[0] - system(zz, sig - h)[0]) / (2.0 * h)
+        g = c @ (zz - z_ref) - amplitude
+        norm = max(np.max(np.abs(r)), abs(g))
+        if norm < 1e-12:
+            break
+        big = np.zeros((4 * nimp + 1, 4 * nimp + 1))
+        big[:-1, :-1] = j
+        big[:-1, -1] = dr
+        big[-1, :-1] = c
+        d = np.linalg.solve(big, -np.concatenate([r, [g]]))
+        zz = zz + d[:-1]
+        sig = sig + d[-1]
+    if not norm < 1e-9:
+        raise ParameterError("amplitude", amplitude,
+                             f"small enough for Newton to converge (residual {norm:.3g})")
+    zv = zz.reshape(nimp, 4)
+    seed = {"times": zv[:, 0] * orbit.sigma / sig,
+            "states": np.column_stack([zv[:, 1], stops, zv[:, 2], zv[:, 3]]),
+            "stops": stops, "periods": periods}
+    del tc0
+    return periodic_orbit(params, sig, seed)
