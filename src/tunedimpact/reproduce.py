@@ -170,6 +170,70 @@ def _fcr_2993(quick: bool) -> Statement:
     )
 
 
+# -- Sections 4–5: symmetric impacting orbits ------------------------------------------
+@_statement
+def _bifurcations(quick: bool) -> list[Statement]:
+    from .orbits import locate_bifurcations
+
+    recs = locate_bifurcations(PAPER, np.linspace(0.30, 0.40, 401 if quick else 1601))
+    loops = sorted(r["sigma"] for r in recs if r["kind"] == "grazing_loop")
+    saddle = [r["sigma"] for r in recs if r["kind"] == "grazing_saddle_node"]
+    others = ", ".join(f"{r['kind']} at σ = {r['sigma']:.10f}" for r in recs
+                       if r["kind"] not in ("grazing_loop", "grazing_saddle_node"))
+    rows = []
+    for i, (paper, what) in enumerate(((0.3415, "first"), (0.34348, "second"))):
+        rows.append(Statement(
+            f"grazing_loop_{i + 1}", "§5.2, Fig. 9c/e",
+            f"{what} near-resonance grazing of the orbit's interior loops with a stop",
+            paper, loops[i] if len(loops) > i else "not found",
+            "Tangency max|y| = 1 with ẏ = 0 inside the flight, solved by Brent's method to "
+            "1e-12 in σ.",
+        ))
+    if len(loops) >= 2:
+        rows.append(Statement(
+            "penetration_window", "§5.2", "width of the σ window where the symmetric orbit "
+            "penetrates the stops (paper: 'narrow', chaos in between)",
+            "narrow", loops[1] - loops[0],
+            f"The orbit is non-physical exactly on ({loops[0]:.6f}, {loops[1]:.6f}). Other "
+            f"events on [0.30, 0.40]: {others}.",
+        ))
+    rows.append(Statement(
+        "grazing_saddle_node", "§4, Fig. 9f",
+        "speed where the unstable impacting orbit meets the linear response (|Y| = 1)",
+        0.35, saddle[0] if saddle else "not found",
+        "Zero-velocity impact on the orbit branch; it coincides with the root of |Y(σ)| = 1 "
+        "of the linear response. The caption's σ = 0.35 is 'near' it only loosely: at "
+        "σ = 0.35, |Y| = 1.20 for f = 0.005.",
+    ))
+    return rows
+
+
+@_statement
+def _coexistence(quick: bool) -> Statement:
+    from .orbits import response_curve
+
+    s = np.linspace(0.30, 0.40, 201 if quick else 2001)
+    claims = []
+    for f in (0.005, 0.002):
+        ds = response_curve(PAPER.replace(tuning=3.0, force=f), s)
+        phys = ds["physical"].values.astype(bool)
+        stab = ds["stable"].values.astype(bool)
+        both = phys.all(axis=1) if phys.shape[1] >= 2 else np.zeros(len(s), bool)
+        pair = both & (stab[:, 0] != stab[:, 1])
+        if pair.any():
+            claims.append(f"f = {f}: a stable/unstable physical pair for σ in "
+                          f"[{s[pair].min():.4f}, {s[pair].max():.4f}]")
+        else:
+            claims.append(f"f = {f}: no σ with two physical orbits of opposite stability")
+    return Statement(
+        "coexistence_n3", "§4 (ñ = 3)",
+        "a pair of symmetric impacting orbits, one stable and one unstable, coexists with the "
+        "linear response over part of the speed range",
+        "yes", "; ".join(claims),
+        "Counted on the σ grid from the roots' non-penetration and Floquet stability.",
+    )
+
+
 def paper_statements(quick: bool = False) -> list[Statement]:
     """Evaluate every statement in :data:`STATEMENTS`.
 
