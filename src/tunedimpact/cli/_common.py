@@ -54,7 +54,7 @@ DesignOpt = Annotated[
     typer.Option(
         "--design",
         "-d",
-        help="Design file (TOML) with a [design] or [parameters] table.",
+        help="Design file (TOML) with a \\[design] or \\[parameters] table.",
         dir_okay=False,
     ),
 ]
