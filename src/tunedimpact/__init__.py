@@ -38,6 +38,23 @@ from .units import parse_quantity as parse_quantity
 from .units import physical_force as physical_force
 from .units import sigma_from_speed as sigma_from_speed
 from .units import speed_from_sigma as speed_from_sigma
+from .orbits import Orbit as Orbit
+from .orbits import SymmetricOrbit as SymmetricOrbit
+from .orbits import bifurcating_orbit as bifurcating_orbit
+from .orbits import bifurcations_dataset as bifurcations_dataset
+from .orbits import follow_branch as follow_branch
+from .orbits import locate_bifurcations as locate_bifurcations
+from .orbits import orbit_curve as orbit_curve
+from .orbits import periodic_orbit as periodic_orbit
+from .orbits import response_curve as response_curve
+from .orbits import symmetric_orbits as symmetric_orbits
+from .simulate import HybridModel as HybridModel
+from .simulate import Simulation as Simulation
+from .simulate import SteadyState as SteadyState
+from .simulate import Status as SimulationStatus
+from .simulate import impact_map as impact_map
+from .simulate import simulate as simulate
+from .simulate import steady_state as simulated_steady_state
 
 __version__ = "0.1.0"
 
@@ -76,4 +93,21 @@ __all__ = [
     "physical_force",
     "sigma_from_speed",
     "speed_from_sigma",
+    "Orbit",
+    "SymmetricOrbit",
+    "bifurcating_orbit",
+    "bifurcations_dataset",
+    "follow_branch",
+    "locate_bifurcations",
+    "orbit_curve",
+    "periodic_orbit",
+    "response_curve",
+    "symmetric_orbits",
+    "HybridModel",
+    "Simulation",
+    "SimulationStatus",
+    "SteadyState",
+    "impact_map",
+    "simulate",
+    "simulated_steady_state",
 ]

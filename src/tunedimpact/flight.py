@@ -50,20 +50,27 @@ import math
 import numba as nb
 import numpy as np
 
-from .model import Parameters, check_sigma, damping_matrix, impact_direction, mass_matrix
-from .model import ParameterError, stiffness_matrix
+from .model import (
+    ParameterError,
+    Parameters,
+    check_sigma,
+    damping_matrix,
+    impact_direction,
+    mass_matrix,
+    stiffness_matrix,
+)
 
 __all__ = [
-    "LinearSystem",
+    "EXIT_LOWER",
+    "EXIT_NONE",
+    "EXIT_STEPS",
+    "EXIT_STICK",
+    "EXIT_UPPER",
+    "Crossing",
     "FlightModel",
     "HeldModel",
-    "Crossing",
+    "LinearSystem",
     "first_crossing",
-    "EXIT_NONE",
-    "EXIT_LOWER",
-    "EXIT_UPPER",
-    "EXIT_STICK",
-    "EXIT_STEPS",
 ]
 
 # Exit codes of the crossing search.
@@ -276,6 +283,10 @@ class FlightModel:
         n = system.ndof
         a, mi = _state_matrix(system.mass, system.damping, system.stiffness)
         lam, vec = np.linalg.eig(a)
+        if not np.any(system.damping):
+            # Undamped: the exponents are exactly imaginary. eig leaves Re λ ~ ±1e-16, which
+            # over 10⁵–10⁶ time units is a systematic energy drift of ~1e-9.
+            lam = 1j * lam.imag
         if np.max(lam.real) > 1e-12 * max(1.0, np.max(np.abs(lam))):
             raise ParameterError("stiffness", system.stiffness.tolist(), "a stable system (Re λ ≤ 0)")
         cond = np.linalg.cond(vec)
@@ -465,6 +476,67 @@ def _safe_step(g, g1, b2):
     return (g1 + math.sqrt(disc)) / b2
 
 
+@nb.njit(cache=True, inline="always")
+def _cubic(g, g1, g2, b3, h):
+    return g + h * (g1 + h * (0.5 * g2 - h * b3 / 6.0))
+
+
+@nb.njit(cache=True)
+def _cubic_safe_step(g, g1, g2, b3):
+    """A lower bound of the first h > 0 with g + g1 h + g2 h²/2 − b3 h³/6 = 0 (g > 0).
+
+    The cubic is the Taylor lower bound with |g‴| ≤ b3; it keeps the sign of the current
+    curvature, so it steps much further than the quadratic bound where the gap is convex
+    (turning away from the stop). The critical points of the cubic split [0, ∞) into
+    monotone pieces; the root is bracketed on the first decreasing piece where the cubic
+    changes sign and bisected, always returning the left (safe) end.
+    """
+    if b3 <= 0.0:
+        return 0.0
+    a = 0.0
+    b = -1.0
+    disc = g2 * g2 + 2.0 * b3 * g1
+    if disc > 0.0:
+        sq = math.sqrt(disc)
+        hm = (g2 - sq) / b3  # local minimum
+        hp = (g2 + sq) / b3  # local maximum
+        if hp > 0.0:
+            if hm > 0.0 and _cubic(g, g1, g2, b3, hm) <= 0.0:
+                b = hm
+            else:
+                a = hp
+    if b < 0.0:
+        # Decreasing from a to ∞: find a right end with a negative value.
+        step = max(a, math.sqrt(2.0 * g / b3) if g1 <= 0.0 else g / g1, 1e-300)
+        b = a + step
+        for _ in range(200):
+            if _cubic(g, g1, g2, b3, b) < 0.0:
+                break
+            b = a + 2.0 * (b - a)
+    # Regula falsi kept safe: on a convex piece the tangent from a, on a concave piece
+    # the chord a-b, both meet zero before the root; a few rounds suffice because the
+    # quadratic step is taken if it is larger anyway.
+    fa = _cubic(g, g1, g2, b3, a)
+    fb = _cubic(g, g1, g2, b3, b)
+    for _ in range(3):
+        da = g1 + a * (g2 - 0.5 * b3 * a)
+        cand = a + fa * (b - a) / (fa - fb)
+        if da < 0.0:
+            cand = min(cand, a - fa / da) if g2 - b3 * a > 0.0 else cand
+        mid = 0.5 * (a + b)
+        fm = _cubic(g, g1, g2, b3, mid)
+        if fm > 0.0:
+            a, fa = mid, fm
+        else:
+            b, fb = mid, fm
+        fc = _cubic(g, g1, g2, b3, cand)
+        if fc > 0.0 and a < cand < b:
+            a, fa = cand, fc
+        elif a < cand < b:
+            b, fb = cand, fc
+    return a
+
+
 @nb.njit(cache=True)
 def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_steps):
     """First τ in (t0, tmax] where q(τ) reaches ``lo`` or ``hi``.
@@ -497,18 +569,41 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
     steps : int
         Number of steps taken (work measure).
     """
-    dabs = np.abs(d)
     pabs = abs(p)
     has_hi = hi < np.inf
     has_lo = lo > -np.inf
     t = t0
     hcap = tmax - t0
     # -- leaving a stop: first non-vanishing derivative of the gap decides ----------------
+    kk = d.shape[0]
     if depart != 0:
         sgn = -1.0 if depart == 1 else 1.0  # gap = sgn*(q - stop)
-        q1, m1 = _eval(d, lam, p, omega, c, t0, t0, 1)
-        q2, m2 = _eval(d, lam, p, omega, c, t0, t0, 2)
-        q3, m3 = _eval(d, lam, p, omega, c, t0, t0, 3)
+        # At t0 the exponentials are 1: derivatives and bounds B_m = Σ|d||λ|^m + |p|ω^m
+        # come from the coefficients directly.
+        zp = p * np.exp(1j * omega * t0)
+        iw = 1j * omega
+        q1 = (iw * zp).real
+        q2 = (iw * iw * zp).real
+        q3 = (iw * iw * iw * zp).real
+        m1 = pabs * omega
+        m2 = m1 * omega
+        m3 = m2 * omega
+        m4 = m3 * omega
+        for k in range(kk):
+            la = abs(lam[k])
+            za = abs(d[k])
+            if lam[k].real > 0.0:
+                za *= math.exp(lam[k].real * hcap)
+            lz = lam[k] * d[k]
+            q1 += lz.real
+            lz = lam[k] * lz
+            q2 += lz.real
+            lz = lam[k] * lz
+            q3 += lz.real
+            m1 += la * za
+            m2 += la * la * za
+            m3 += la * la * la * za
+            m4 += la * la * la * la * za
         g1 = sgn * q1
         g2 = sgn * q2
         g3 = sgn * q3
@@ -516,45 +611,108 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
         tol2 = 1e-10 * (1.0 + m2)
         tol3 = 1e-10 * (1.0 + m3)
         if g1 > tol1:
-            h = 2.0 * g1 / _bound(dabs, lam, pabs, omega, t0, t0, 2, hcap)
+            # g(h) ≥ g1 h + g2 h²/2 − B3 h³/6 and ≥ g1 h − B2 h²/2: take the longer safe step.
+            h = 2.0 * g1 / m2
+            if m3 > 0.0:
+                a3 = m3 / 3.0
+                h = max(h, (0.5 * g2 + math.sqrt(0.25 * g2 * g2 + 2.0 * a3 * g1)) / a3)
         elif g1 < -tol1:
             return t0, (EXIT_UPPER if depart == 1 else EXIT_LOWER), 0
         elif g2 > tol2:
-            h = 1.5 * g2 / _bound(dabs, lam, pabs, omega, t0, t0, 3, hcap)
+            h = 1.5 * g2 / m3
         elif g2 < -tol2:
             return t0, EXIT_STICK, 0
         elif g3 > tol3:
-            h = 2.0 * g3 / _bound(dabs, lam, pabs, omega, t0, t0, 4, hcap)
+            h = 2.0 * g3 / m4
         else:
             return t0, EXIT_STICK, 0
+        if has_hi and has_lo:
+            # The opposite stop bounds the first step too (gap hi − lo, slope −g1, curvature
+            # −g2): without this a short, fast flight across the rattle space is jumped.
+            go = hi - lo
+            ho = max(_safe_step(go, -g1, m2), _cubic_safe_step(go, -g1, -g2, m3))
+            h = min(h, ho)
         t = t0 + min(h, tmax - t0)
         if t >= tmax:
             return tmax, EXIT_NONE, 1
     steps = 0
+    grow = 0.0
+    for k in range(kk):
+        grow = max(grow, lam[k].real)
     while steps < max_steps:
         steps += 1
-        q, mag = _eval(d, lam, p, omega, c, t0, t, 0)
-        q1, _m = _eval(d, lam, p, omega, c, t0, t, 1)
-        gtol = 1e-13 + 8e-16 * mag
-        b2 = _bound(dabs, lam, pabs, omega, t0, t, 2, tmax - t)
-        h = np.inf
+        # One exponential per term gives q, q', the bound B2 on |q''| for all later τ
+        # (|d e^{λ(τ−τ₀)}| only decays) and the magnitudes for the round-off floor.
+        dt = t - t0
+        q = c
+        q1 = 0.0
+        mag = abs(c)
+        m1 = 0.0
+        b2 = 0.0
+        b3 = 0.0
+        q2 = 0.0
+        for k in range(kk):
+            z = d[k] * np.exp(lam[k] * dt)
+            za = abs(z)
+            lz = lam[k] * z
+            la = abs(lam[k])
+            q += z.real
+            q1 += lz.real
+            q2 += (lam[k] * lz).real
+            mag += za
+            m1 += la * za
+            b2 += la * la * za
+            b3 += la * la * la * za
+        if grow > 0.0:
+            # Round-off-positive Re λ: allow for the growth up to tmax.
+            gf = math.exp(grow * (tmax - t))
+            b2 *= gf
+            b3 *= gf
+        zp = p * np.exp(1j * omega * t)
+        q += zp.real
+        q1 += (1j * omega * zp).real
+        q2 -= omega * omega * zp.real
+        mag += pabs
+        m1 += pabs * omega
+        b2 += pabs * omega * omega
+        b3 += pabs * omega * omega * omega
+        # Round-off floor of the gap: the terms' magnitude, plus what the time grid itself
+        # resolves (|q'|·ulp(t), which dominates late in long runs); without the latter the
+        # safe step falls below ulp(t) next to a crossing and the search stalls.
+        gtol = 1e-13 + 8e-16 * mag + 4.5e-16 * abs(t) * m1
+        h_hi = np.inf
+        h_lo = np.inf
+        g_hi = hi - q
+        g_lo = q - lo
         if has_hi:
-            g = hi - q
-            if g <= gtol:
+            if g_hi <= gtol:
                 if -q1 < 0.0:
-                    t += g / q1  # one Newton step onto the stop
+                    t += g_hi / q1  # one Newton step onto the stop
                 return t, EXIT_UPPER, steps
-            h = min(h, _safe_step(g, -q1, b2))
+            h_hi = _safe_step(g_hi, -q1, b2)
         if has_lo:
-            g = q - lo
-            if g <= gtol:
+            if g_lo <= gtol:
                 if q1 < 0.0:
-                    t += g / (-q1)
+                    t += g_lo / (-q1)
                 return t, EXIT_LOWER, steps
-            h = min(h, _safe_step(g, q1, b2))
+            h_lo = _safe_step(g_lo, q1, b2)
+        # The cubic bound (≈ 100 ns) only where it can lengthen the binding step: first on
+        # the side with the shorter quadratic step, on the other only if that one then binds.
+        if h_hi <= h_lo:
+            h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
+            if has_lo and h_lo < h_hi:
+                h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
+        else:
+            h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
+            if has_hi and h_hi < h_lo:
+                h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
+        h = min(h_hi, h_lo)
         if t + h >= tmax:
             # The bound proves the gap stays positive up to tmax.
             return tmax, EXIT_NONE, steps
+        if t + h == t:
+            # Below the time resolution at t: the crossing is here to within ulp(t).
+            return t, (EXIT_UPPER if (has_hi and g_hi <= g_lo) else EXIT_LOWER), steps
         t += h
     return t, EXIT_STEPS, steps
 

@@ -14,7 +14,10 @@ from ._app import UserError, app, fail
 # Subcommand modules register their commands on `app` at import time.
 from . import figure as _figure  # noqa: F401,E402
 from . import linear as _linear  # noqa: F401,E402
+from . import reproduce as _reproduce  # noqa: F401,E402
 from . import study as _study  # noqa: F401,E402
+from . import orbits as _orbits  # noqa: F401,E402
+from . import simulate as _simulate  # noqa: F401,E402
 
 __all__ = ["app", "main", "UserError", "fail"]
 
