@@ -24,6 +24,7 @@ autodoc_typehints = "none"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_validation_checks = set()
+templates_path = ["_templates"]
 html_theme = "pydata_sphinx_theme"
 html_title = "tunedimpact"
 exclude_patterns = ["_build", "_generated_cli.md.in"]
@@ -84,8 +85,11 @@ def _escape_bars(app, what, name, obj, options, lines):
     import re
 
     for i, line in enumerate(lines):
-        if "|" not in line or line.lstrip().startswith(("+", "|")):
-            continue
+        stripped = line.strip()
+        if "|" not in line or stripped.startswith("+") or (
+            stripped.startswith("|") and stripped.endswith("|") and stripped.count("|") > 2
+        ):
+            continue  # a reStructuredText table row
         parts = re.split(r"(``.*?``)", line)
         lines[i] = "".join(p if p.startswith("``") else p.replace("|", r"\|") for p in parts)
 

@@ -48,6 +48,10 @@ from .orbits import orbit_curve as orbit_curve
 from .orbits import periodic_orbit as periodic_orbit
 from .orbits import response_curve as response_curve
 from .orbits import symmetric_orbits as symmetric_orbits
+from .sweeps import LOCKED_DAMPING as LOCKED_DAMPING
+from .sweeps import bifurcation_diagram as bifurcation_diagram
+from .sweeps import lyapunov_exponent as lyapunov_exponent
+from .sweeps import peak_response as peak_response
 from .simulate import HybridModel as HybridModel
 from .simulate import Simulation as Simulation
 from .simulate import SteadyState as SteadyState

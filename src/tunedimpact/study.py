@@ -253,6 +253,8 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     SpecError
         Naming the offending key.
     """
+    from . import sweeps as _sweeps  # noqa: F401
+
     if not isinstance(data, dict):
         raise SpecError("spec", type(data).__name__, "a TOML table")
     for k in data:

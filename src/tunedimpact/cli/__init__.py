@@ -16,6 +16,7 @@ from . import figure as _figure  # noqa: F401,E402
 from . import linear as _linear  # noqa: F401,E402
 from . import reproduce as _reproduce  # noqa: F401,E402
 from . import study as _study  # noqa: F401,E402
+from . import bifurcation as _bifurcation  # noqa: F401,E402
 from . import orbits as _orbits  # noqa: F401,E402
 from . import simulate as _simulate  # noqa: F401,E402
 

@@ -1,0 +1,878 @@
+"""Sweeps through resonance: peak response versus force (Fig. 11) and bifurcation diagrams.
+
+Peak response (paper Section 5.2, Fig. 11)
+------------------------------------------
+For each force level f the rotor speed σ is swept over a grid through resonance and the peak
+blade amplitude x_max(f) = max over σ of the blade's steady response is recorded.
+:func:`peak_response` gives it in two ways.
+
+``method="orbits"`` (analysis, fast). At each σ of the grid the *candidate steady responses*
+are the non-impacting linear response, which counts where it stays inside the rattle space
+(f|Y(σ)| ≤ 1, i.e. f ≤ f_cr(σ)), with amplitude f|X(σ)|, and the symmetric period-one
+impacting orbits of :mod:`tunedimpact.orbits` (both roots), with their peak max|x| over the
+cycle. Two readings differ only in which orbits count:
+
+``x_max_periodic`` — the paper's reading
+    orbits that arrive at the stop from inside (ẏ⁻ < 0) and are linearly stable (all Floquet
+    multipliers inside the unit circle), *whether or not they penetrate the stops* (Eq. 16):
+    Section 5.2 argues the chaotic motion near resonance stays near this "underlying periodic
+    response, which is penetrating, and thus non-physical".
+``x_max_physical`` — stable and physical
+    orbits that are stable *and* non-penetrating (physical), i.e. real attractors.
+
+The envelope at σ is the largest candidate (all coexisting responses count, since a sweep up
+or down can end on any of them through hysteresis); x_max is the largest envelope value over
+the σ grid, with ``sigma_*`` the speed where it is reached. Where no candidate exists at some
+σ (e.g. the chaotic window, for the physical reading) that σ contributes nothing. All σ-only
+work (modes, e^{AΔ}, the matching matrix and its null space) is done once per σ and shared
+by every force level, which is what makes large force × σ grids cheap.
+
+``method="simulation"`` (ground truth, slow). For each f two event-driven simulations sweep
+σ up and down the grid, carrying the state from one σ to the next (the forcing phase nστ is
+kept continuous), so hysteresis, chaos and chatter show. At each σ the first
+``transient_periods`` forcing periods are discarded and the peak |x| of the next
+``record_periods`` is recorded (sampled ``samples_per_period`` times per period plus the
+exact impact states; the sampling error of a peak is below (π/samples)²/2, 0.12 % at 64).
+``x_max_simulated`` is the larger of the up- and down-sweep maxima.
+
+Both methods also give ``x_max_locked``: the peak of the blade with the absorber locked
+(Section 3.1) with damping ratio ``locked_damping`` (default :data:`LOCKED_DAMPING` = 0.1 %,
+the upper end of the paper's "0.1 % or less"), f/(2ζK₁₁) at its resonance when that lies in
+the σ range. Undamped, the locked peak is infinite, so a reference damping is needed to say
+what the absorber buys.
+
+Bifurcation diagrams
+--------------------
+:func:`bifurcation_diagram` sweeps σ up and/or down (state carried), discards
+``transient_impacts`` impacts at each σ and records the Poincaré points (the impacts at
+y = +1, Fig. 10) among the next ``record_impacts`` impacts, with flags for chatter and sticking
+and the largest Lyapunov exponent of the impact map (see :func:`lyapunov_exponent`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from .model import ParameterError, Parameters, check_range, check_sigma
+
+__all__ = [
+    "LOCKED_DAMPING",
+    "PEAK_METHODS",
+    "bifurcation_diagram",
+    "lyapunov_exponent",
+    "peak_response",
+]
+
+#: Reference damping ratio of the absorber-locked blade (0.1 %, the paper's Section 2 bound).
+LOCKED_DAMPING = 1e-3
+PEAK_METHODS = ("orbits", "simulation")
+DIRECTIONS = ("up", "down", "both")
+
+# σ points per orbit task: large enough that NumPy vectorisation dominates the per-task
+# overhead, small enough that a Fig. 11 curve (≥ 2000 σ) splits into several tasks.
+_ORBIT_CHUNK = 250
+
+
+# ---------------------------------------------------------------------------------------
+# validation
+# ---------------------------------------------------------------------------------------
+def _check_forces(forces: Any) -> np.ndarray:
+    try:
+        fs = np.atleast_1d(np.asarray(forces, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError("forces", forces, "real numbers >= 0") from None
+    if fs.ndim != 1 or fs.size == 0:
+        raise ParameterError("forces", forces, "a non-empty one-dimensional list of f >= 0")
+    for f in fs:
+        check_range("forces", f, 0.0)
+    return fs
+
+
+def _check_grid(sigma: Any) -> np.ndarray:
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
+    if sig.ndim != 1:
+        raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
+    if sig.size > 1 and not np.all(np.diff(sig) > 0):
+        raise ParameterError("sigma", "not increasing", "a strictly increasing grid of speeds")
+    return sig
+
+
+def _check_int(name: str, value: Any, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
+        raise ParameterError(name, value, f"an integer >= {lo}")
+    return int(value)
+
+
+def _check_impacting(p: Any) -> Parameters:
+    if not isinstance(p, Parameters):
+        raise ParameterError("params", type(p).__name__, "a Parameters")
+    if p.mass_ratio <= 0.0:
+        raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for impact dynamics")
+    return p
+
+
+# ---------------------------------------------------------------------------------------
+# absorber-locked reference
+# ---------------------------------------------------------------------------------------
+def _locked_peak(p: Parameters, sig: np.ndarray, zeta: float) -> tuple[float, float]:
+    """Max over [σ₀, σ₁] of |X_ref|/f (Section 3.1 with damping ζ) and where it is reached."""
+    from scipy.optimize import minimize_scalar
+
+    from .linear import locked_response
+
+    unit = p.replace(force=1.0)
+    amp = np.abs(locked_response(unit, sig, zeta=zeta))
+    k = int(np.argmax(amp))
+    if zeta == 0.0 and not np.isfinite(amp[k]):
+        return math.inf, float(sig[k])
+    # The damped resonance peak is ~ζσ wide: refine between the neighbouring grid points.
+    lo, hi = sig[max(k - 1, 0)], sig[min(k + 1, sig.size - 1)]
+    if hi > lo:
+        res = minimize_scalar(lambda s: -abs(complex(locked_response(unit, s, zeta=zeta))),
+                              bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12 * max(1.0, hi)})
+        if -res.fun > amp[k]:
+            return float(-res.fun), float(res.x)
+    return float(amp[k]), float(sig[k])
+
+
+# ---------------------------------------------------------------------------------------
+# orbit-based peak response
+# ---------------------------------------------------------------------------------------
+def _orbit_task(p: Parameters, sig: np.ndarray, forces: np.ndarray, period: int) -> dict:
+    """One σ chunk of one case: per-force maxima of both readings and of the linear response.
+
+    Runs on a worker; everything that depends on σ only is computed once for all forces.
+    """
+    from .linear import complex_amplitudes
+    from .orbits import _batch, _evaluate
+
+    b = _batch(p, sig, period)
+    out = _evaluate(b, forces, stability=True)
+    pk = out["peak_x"]  # (K, F, 2)
+    base = out["sign_ok"] & out["stable"]
+    periodic = np.where(base, pk, -np.inf).max(axis=-1)
+    physical = np.where(base & out["physical"], pk, -np.inf).max(axis=-1)
+    xc, yc = complex_amplitudes(p, sig, force=1.0)
+    fy = np.abs(yc)[:, None] * forces[None, :]
+    linear = np.where(fy <= 1.0, np.abs(xc)[:, None] * forces[None, :], -np.inf)
+    res = {}
+    for key, env in (("periodic", np.maximum(periodic, linear)),
+                     ("physical", np.maximum(physical, linear)),
+                     ("linear", linear)):
+        k = np.argmax(env, axis=0)
+        res[key] = env[k, np.arange(forces.size)]
+        res[f"sigma_{key}"] = sig[k]
+    # Fraction of the σ chunk where impacts are unavoidable (f > f_cr), per force.
+    res["n_required"] = (fy > 1.0).sum(axis=0)
+    return res
+
+
+def _reduce_orbit_tasks(parts: list[dict], nf: int) -> dict:
+    """Combine chunk results in chunk order (ties go to the lowest σ, as in one pass)."""
+    out = {}
+    for key in ("periodic", "physical", "linear"):
+        vals = np.stack([pt[key] for pt in parts])  # (chunks, F)
+        sg = np.stack([pt[f"sigma_{key}"] for pt in parts])
+        k = np.argmax(vals, axis=0)
+        best = vals[k, np.arange(nf)]
+        out[key] = np.where(np.isfinite(best), best, np.nan)
+        out[f"sigma_{key}"] = np.where(np.isfinite(best), sg[k, np.arange(nf)], np.nan)
+    out["n_required"] = np.sum([pt["n_required"] for pt in parts], axis=0)
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# simulated sweeps
+# ---------------------------------------------------------------------------------------
+def _initial_state(p: Parameters, sigma: float) -> np.ndarray:
+    """Start of a sweep at τ = 0: on the linear steady state if it fits in the rattle space,
+    else at rest in the middle (the impacts then drive it to an attractor)."""
+    from .linear import complex_amplitudes
+
+    xc, yc = complex_amplitudes(p, sigma)
+    xc, yc = complex(np.asarray(xc).reshape(())), complex(np.asarray(yc).reshape(()))
+    if abs(yc) < 1.0:
+        w = p.order * sigma
+        # x = Re(X e^{iωτ}) at τ = 0 and its derivative.
+        return np.array([xc.real, yc.real, -w * xc.imag, -w * yc.imag])
+    return np.zeros(4)
+
+
+def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stick_velocity):
+    """Discard a transient and record a window at one σ; returns the record and the peak."""
+    from .simulate import simulate
+
+    period = 2.0 * math.pi / (p.order * sigma)
+    if by_impacts:
+        # Windows counted in impacts, bounded in time so a non-impacting motion ends too.
+        w = simulate(p, sigma, state, t0=t0, t_end=t0 + period * (2.0 * transient + 200.0),
+                     max_impacts=transient, stick_velocity=stick_velocity)
+        r = simulate(p, sigma, w.final_state, t0=w.t_final,
+                     t_end=w.t_final + period * (2.0 * record + 200.0), max_impacts=record,
+                     stick_velocity=stick_velocity)
+    else:
+        # Windows counted in forcing periods; the impact cap only guards runaway chatter.
+        w = simulate(p, sigma, state, t0=t0, t_end=t0 + period * transient,
+                     max_impacts=100 * transient + 10_000, stick_velocity=stick_velocity)
+        r = simulate(p, sigma, w.final_state, t0=w.t_final,
+                     t_end=w.t_final + period * record, max_impacts=100 * record + 10_000,
+                     stick_velocity=stick_velocity)
+    if r.t_final > r.t0:
+        n = max(2, math.ceil((r.t_final - r.t0) / period * samples) + 1)
+        xs = r.trajectory(np.linspace(r.t0, r.t_final, n))[:, 0]
+        peak = float(np.max(np.abs(xs)))
+    else:
+        # A record that ended at its start (a run STAGNATED at once; its t_final can even
+        # round to just below t0): only the state itself is known.
+        peak = abs(float(r.final_state[0]))
+    if r.n_impacts:
+        peak = max(peak, float(np.max(np.abs(r.impact_position[:, 0]))))
+    return w, r, peak
+
+
+def _carry(p: Parameters, sigma_old: float, sigma_new: float, t: float) -> float:
+    """Start time at the new speed that keeps the forcing phase nστ continuous."""
+    phase = math.fmod(p.order * sigma_old * t, 2.0 * math.pi)
+    return phase / (p.order * sigma_new)
+
+
+def _sim_sweep_task(p: Parameters, sig: np.ndarray, transient: int, record: int,
+                    samples: int, stick_velocity: float) -> dict:
+    """One simulated sweep over ``sig`` in the given order (a worker task)."""
+    state = _initial_state(p, float(sig[0]))
+    t = 0.0
+    peaks = np.empty(sig.size)
+    impacts = np.zeros(sig.size, dtype=np.int64)
+    sticks = np.zeros(sig.size, dtype=np.int8)
+    ok = np.zeros(sig.size, dtype=np.int8)
+    for i, s in enumerate(sig):
+        s = float(s)
+        if i:
+            t = _carry(p, float(sig[i - 1]), s, t)
+        w, r, peaks[i] = _settle(p, s, state, t, transient, record, by_impacts=False,
+                                 samples=samples, stick_velocity=stick_velocity)
+        impacts[i] = w.n_impacts + r.n_impacts
+        sticks[i] = r.sticking_intervals.shape[0] > 0
+        # The worse of the two runs' Status codes (0 T_END, 1 MAX_IMPACTS, 2 MAX_STEPS, ...).
+        ok[i] = max(int(w.status), int(r.status))
+        state, t = r.final_state, r.t_final
+    return {"peak": peaks, "impacts": impacts, "sticks": sticks, "ok": ok}
+
+
+# ---------------------------------------------------------------------------------------
+# executor plumbing
+# ---------------------------------------------------------------------------------------
+def _run_tasks(tasks: list[tuple[Callable, tuple]], executor, progress) -> list:
+    """Run ``fn(*args)`` for each task, serially or on ``executor``; results in task order."""
+    n = len(tasks)
+    if executor is None:
+        out = []
+        for i, (fn, args) in enumerate(tasks):
+            out.append(fn(*args))
+            if progress:
+                progress(i + 1, n)
+        return out
+    import concurrent.futures as cf
+
+    futures = {executor.submit(fn, *args): i for i, (fn, args) in enumerate(tasks)}
+    out = [None] * n
+    for done, fut in enumerate(cf.as_completed(futures), start=1):
+        out[futures[fut]] = fut.result()
+        if progress:
+            progress(done, n)
+    return out
+
+
+def _da(values, dims, long_name, units="1"):
+    return (dims, np.asarray(values), {"long_name": long_name, "units": units})
+
+
+def _case_coords(cases: list[Parameters]) -> dict:
+    fields = ("mass_ratio", "restitution", "tuning", "alpha", "delta", "order")
+    coords = {f: ("case", np.array([getattr(c, f) for c in cases]),
+                  {"long_name": f}) for f in fields}
+    coords["zeta1"] = ("case", np.array([c.damping[0] for c in cases]), {"long_name": "ζ₁"})
+    coords["zeta2"] = ("case", np.array([c.damping[1] for c in cases]), {"long_name": "ζ₂"})
+    return coords
+
+
+# ---------------------------------------------------------------------------------------
+# public verbs
+# ---------------------------------------------------------------------------------------
+def peak_response(
+    params: Parameters | Sequence[Parameters],
+    forces: Any,
+    sigma: Any,
+    method: str = "orbits",
+    *,
+    executor: Any = None,
+    locked_damping: float = LOCKED_DAMPING,
+    period: int = 1,
+    transient_periods: int = 800,
+    record_periods: int = 200,
+    samples_per_period: int = 64,
+    stick_velocity: float | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> xr.Dataset:
+    """Peak blade amplitude x_max versus force amplitude f over a σ sweep (Fig. 11).
+
+    Parameters
+    ----------
+    params : Parameters or sequence of Parameters
+        The system (μ > 0; ``params.force`` is ignored). A sequence (e.g. the eleven Fig. 11
+        curves) adds a ``case`` dimension and runs all cases' tasks on one executor.
+    forces : array_like
+        Force levels f ≥ 0 (dimensionless, f = FL/(K_t ψ₀)), one-dimensional.
+    sigma : array_like
+        Strictly increasing grid of rotor speeds σ = Ω/ω₀ > 0 swept through resonance
+        (e.g. 2000 points over [0.30, 0.40] for the n = 3 resonance at σ ≈ 0.345).
+    method : {"orbits", "simulation"}
+        ``"orbits"``: envelopes of the symmetric-orbit branches and the linear response
+        (module docstring: ``x_max_periodic`` is the paper's reading, ``x_max_physical``
+        the stable-and-physical one). ``"simulation"``: simulated up and down sweeps with the
+        state carried from σ to σ (``x_max_simulated``; the ground truth, much slower).
+    executor : concurrent.futures.Executor, optional
+        Runs the tasks (σ chunks of 250 speeds per case for ``"orbits"``; one sweep per
+        case, force and direction for ``"simulation"``), e.g. ``Client.get_executor()`` of
+        dask.distributed. ``None``: serially. Results do not depend on the executor.
+    locked_damping : float
+        Damping ratio ζ in [0, 1) of the absorber-locked reference blade (default 0.001);
+        ζ = 0 gives an infinite locked peak at resonance.
+    period : int
+        Odd N of the symmetric orbits (``"orbits"`` only; N = 1 is the paper's motion).
+    transient_periods : int
+        Forcing periods discarded at each σ (``"simulation"``), ≥ 1.
+    record_periods : int
+        Forcing periods recorded at each σ (``"simulation"``), ≥ 1.
+    samples_per_period : int
+        Samples of x(τ) per forcing period for the simulated peak (≥ 8).
+    stick_velocity : float, optional
+        Chatter-to-sticking threshold of :func:`tunedimpact.simulate.simulate` (default
+        its ``DEFAULT_STICK_VELOCITY``).
+    progress : callable, optional
+        ``progress(done_tasks, total_tasks)`` after each task.
+
+    Returns
+    -------
+    xarray.Dataset
+        On ``force`` (and ``case``): ``x_max_locked`` and ``sigma_locked`` (reference, ζ =
+        ``locked_damping``); for ``"orbits"`` ``x_max_periodic``, ``x_max_physical``,
+        ``x_max_linear`` (non-impacting response only, where it fits) with their
+        ``sigma_*``, and ``impact_fraction`` (share of the σ grid with f > f_cr); for
+        ``"simulation"`` ``x_max_simulated``, ``sigma_simulated`` and, on ``sweep`` ×
+        ``sigma``, ``x_settled`` (peak |x| of the settled motion at each σ), ``impacts``,
+        ``sticking`` and ``run_status`` (a :class:`~tunedimpact.simulate.Status` code; > 0 means
+        a window ended early and its peak covers a shorter record). NaN where no candidate response exists. Amplitudes
+        in units of ψ₀ (x = θ/ψ₀).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tunedimpact import Parameters
+    >>> ds = peak_response(Parameters(restitution=0.5), [0.002, 0.01],
+    ...                    np.linspace(0.30, 0.40, 201))
+    >>> bool((ds.x_max_physical <= ds.x_max_periodic).all())
+    True
+    """
+    from .simulate import DEFAULT_STICK_VELOCITY
+
+    several = not isinstance(params, Parameters)
+    cases = [_check_impacting(c) for c in (params if several else [params])]
+    if not cases:
+        raise ParameterError("params", params, "a Parameters or a non-empty sequence of them")
+    fs = _check_forces(forces)
+    sig = _check_grid(sigma)
+    if method not in PEAK_METHODS:
+        raise ParameterError("method", method, f"one of {PEAK_METHODS}")
+    zeta = check_range("locked_damping", locked_damping, 0.0, 1.0, hi_open=True)
+    tr = _check_int("transient_periods", transient_periods, 1)
+    rec = _check_int("record_periods", record_periods, 1)
+    samples = _check_int("samples_per_period", samples_per_period, 8)
+    sv = DEFAULT_STICK_VELOCITY if stick_velocity is None else check_range(
+        "stick_velocity", stick_velocity, 0.0)
+    if method == "orbits":
+        from .orbits import _check_period
+
+        n_per = _check_period(period)
+    if progress is not None and not callable(progress):
+        raise ParameterError("progress", progress, "a callable progress(done, total)")
+
+    data: dict[str, list] = {}
+    tasks: list[tuple[Callable, tuple]] = []
+    if method == "orbits":
+        chunks = [sig[i:i + _ORBIT_CHUNK] for i in range(0, sig.size, _ORBIT_CHUNK)]
+        for c in cases:
+            tasks += [(_orbit_task, (c, ch, fs, n_per)) for ch in chunks]
+        results = _run_tasks(tasks, executor, progress)
+        per = len(chunks)
+        for ci in range(len(cases)):
+            red = _reduce_orbit_tasks(results[ci * per:(ci + 1) * per], fs.size)
+            for key, val in red.items():
+                data.setdefault(key, []).append(val)
+    else:
+        for c in cases:
+            for f in fs:
+                pf = c.replace(force=float(f))
+                tasks.append((_sim_sweep_task, (pf, sig, tr, rec, samples, sv)))
+                tasks.append((_sim_sweep_task, (pf, sig[::-1].copy(), tr, rec, samples, sv)))
+        results = _run_tasks(tasks, executor, progress)
+        for ci in range(len(cases)):
+            rows = {k: [] for k in ("peak", "impacts", "sticks", "ok")}
+            for fi in range(fs.size):
+                up = results[2 * (ci * fs.size + fi)]
+                dn = results[2 * (ci * fs.size + fi) + 1]
+                for k, row in rows.items():
+                    row.append(np.stack([up[k], dn[k][::-1]]))
+            for k, v in rows.items():
+                data.setdefault(k, []).append(np.stack(v))  # (F, 2, S)
+    locked = [_locked_peak(c, sig, zeta) for c in cases]
+    lk = np.array([lp[0] for lp in locked])[:, None] * fs[None, :]
+    lks = np.broadcast_to(np.array([lp[1] for lp in locked])[:, None], lk.shape)
+
+    fdim = ("case", "force")
+    ds_vars: dict[str, Any] = {
+        "x_max_locked": _da(lk, fdim, f"peak |x| with the absorber locked (ζ = {zeta:g})", "psi0"),
+        "sigma_locked": _da(lks, fdim, "σ of the locked peak"),
+    }
+    coords: dict[str, Any] = {
+        "force": ("force", fs, {"long_name": "force amplitude f", "units": "1"}),
+        **_case_coords(cases),
+    }
+    if method == "orbits":
+        names = {
+            "periodic": "peak |x|, paper's reading (stable symmetric orbits, penetrating allowed)",
+            "physical": "peak |x|, stable and physical symmetric orbits only",
+            "linear": "peak |x| of the non-impacting response where f <= f_cr",
+        }
+        for key, ln in names.items():
+            ds_vars[f"x_max_{key}"] = _da(np.stack(data[key]), fdim, ln, "psi0")
+            ds_vars[f"sigma_{key}"] = _da(np.stack(data[f"sigma_{key}"]), fdim,
+                                          f"σ where x_max_{key} is reached")
+        ds_vars["impact_fraction"] = _da(np.stack(data["n_required"]) / sig.size, fdim,
+                                         "share of the σ grid with f > f_cr (impacts required)")
+    else:
+        peak = np.stack(data["peak"])  # (C, F, 2, S)
+        best = peak.max(axis=(2, 3))
+        flat = peak.reshape(peak.shape[0], peak.shape[1], -1)
+        k = np.argmax(flat, axis=-1) % sig.size
+        sdims = ("case", "force", "sweep", "sigma")
+        ds_vars["x_max_simulated"] = _da(best, fdim, "simulated peak |x| (max of up and down "
+                                         "sweeps)", "psi0")
+        ds_vars["sigma_simulated"] = _da(sig[k], fdim, "σ of the simulated peak")
+        ds_vars["x_settled"] = _da(peak, sdims, "peak |x| of the settled motion", "psi0")
+        ds_vars["impacts"] = _da(np.stack(data["impacts"]), sdims,
+                                 "impacts simulated at this σ (transient + record)")
+        ds_vars["sticking"] = _da(np.stack(data["sticks"]), sdims,
+                                  "sticking in the recorded window (0/1)")
+        ds_vars["run_status"] = _da(np.stack(data["ok"]), sdims,
+                                    "worst tunedimpact.simulate.Status code of the two runs "
+                                    "(0 t_end, 1 max_impacts, 2 max_steps, 3 stagnated)")
+        coords["sigma"] = ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"})
+        coords["sweep"] = ("sweep", np.array(["up", "down"]), {"long_name": "sweep direction"})
+    attrs = {k: v for k, v in cases[0].to_attrs().items() if k != "force"}
+    attrs.update(
+        title="Peak blade response vs force amplitude", method=method,
+        sigma_min=float(sig[0]), sigma_max=float(sig[-1]), sigma_points=int(sig.size),
+        locked_damping=zeta,
+    )
+    if method == "orbits":
+        attrs["period_n"] = int(n_per)
+    else:
+        attrs.update(transient_periods=tr, record_periods=rec,
+                     samples_per_period=samples, stick_velocity=sv)
+    ds = xr.Dataset(ds_vars, coords=coords, attrs=attrs)
+    return ds if several else ds.isel(case=0)
+
+
+def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
+    """Largest Lyapunov exponent of the impact map along a simulated run, per forcing period.
+
+    The impact map P: (state just after impact i) → (state just after impact i+1) has the
+    Jacobian J_i = S_{i+1} Φ(τ_{i+1} − τ_i): the exact flight transition e^{AΔτ} followed by
+    the saltation matrix of the impact (the same Φ and S as the Floquet multipliers of
+    :mod:`tunedimpact.orbits`, so a periodic orbit gives λ = ln|μ_max| / N_T exactly, with N_T
+    its forcing periods). A tangent vector is pushed through the product and renormalised at
+    every impact (Benettin); λ = Σ ln‖J_i v_i‖ divided by the elapsed forcing periods,
+    summed only after the first ``warmup`` share of the impacts, which serve to align v with
+    the most expanding direction (without that, the non-normal transient growth of ‖v‖
+    outweighs the slow contraction of the undamped system's stable orbits, ~ −0.006/T).
+    λ > 0 indicates chaos, λ < 0 a stable periodic attractor, λ ≈ 0 quasi-periodic motion
+    (or a neutral direction of the undamped flow).
+
+    Parameters
+    ----------
+    run : tunedimpact.simulate.Simulation
+        A run of the paper's model (built from :class:`Parameters`) with at least 3 impacts.
+    warmup : float
+        Share of the impact steps, in [0, 1), used only to align the tangent vector.
+
+    Returns
+    -------
+    float
+        λ in 1/(forcing period T = 2π/(nσ)); NaN if the run has fewer than 3 impacts or
+        contains sticking (the map then is not a smooth flight-and-impact product).
+    """
+    from .orbits import _flight_model, _reset
+
+    w = check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
+    p, sigma = getattr(run, "parameters", None), getattr(run, "sigma", None)
+    if p is None or sigma is None:
+        raise ParameterError("run", type(run).__name__, "a Simulation of the paper's model")
+    k = run.n_impacts
+    if k < 3 or run.sticking_intervals.shape[0] > 0:
+        return math.nan
+    fm = _flight_model(p, sigma)
+    t = run.impact_time
+    s_after = np.concatenate([run.impact_position, run.impact_velocity_after], axis=1)
+    s_before = np.concatenate([run.impact_position, run.impact_velocity_before], axis=1)
+    phi = fm.transition(np.diff(t))  # (k−1, 4, 4)
+    rmat, _ = _reset(p)
+    sysm = fm.system
+    b = np.zeros(4)
+    b[2:] = np.linalg.solve(sysm.mass, sysm.force)
+    cos = np.cos(fm.omega * t[1:] + sysm.phase)[:, None]
+    f_minus = s_before[1:] @ fm.a.T + cos * b
+    f_plus = s_after[1:] @ fm.a.T + cos * b
+    # S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻) with ∇h = e_y and ∇h·F⁻ = ẏ⁻.
+    col = (f_plus - f_minus @ rmat.T) / s_before[1:, 3:4]
+    salt = np.broadcast_to(rmat, (k - 1, 4, 4)).copy()
+    salt[:, :, 1] += col
+    jac = salt @ phi
+    v = np.ones(4) / 2.0
+    acc = 0.0
+    start = min(int(w * (k - 1)), k - 2)
+    for i, j in enumerate(jac):
+        v = j @ v
+        nv = float(np.linalg.norm(v))
+        if not (nv > 0.0 and math.isfinite(nv)):
+            return math.nan
+        if i >= start:
+            acc += math.log(nv)
+        v /= nv
+    periods = (t[-1] - t[start]) * fm.omega / (2.0 * math.pi)
+    return acc / periods
+
+
+def _chatter(stops: np.ndarray) -> bool:
+    """Three or more consecutive impacts on the same stop: a chatter sequence."""
+    if stops.size < 3:
+        return False
+    same = stops[1:] == stops[:-1]
+    return bool(np.any(same[1:] & same[:-1]))
+
+
+def _bifurcation_task(p: Parameters, sig: np.ndarray, transient: int, record: int,
+                      max_points: int, lyapunov: bool, stick_velocity: float,
+                      initial_state: np.ndarray | None) -> dict:
+    """One bifurcation sweep over ``sig`` in the given order (a worker task)."""
+    n = sig.size
+    out = {
+        "x": np.full((n, max_points), np.nan), "xdot": np.full((n, max_points), np.nan),
+        "ydot": np.full((n, max_points), np.nan), "phase": np.full((n, max_points), np.nan),
+        "n_points": np.zeros(n, dtype=np.int64), "chatter": np.zeros(n, dtype=np.int8),
+        "sticking": np.zeros(n, dtype=np.int8), "lyapunov": np.full(n, np.nan),
+        "peak_x": np.full(n, np.nan), "impacts": np.zeros(n, dtype=np.int64),
+    }
+    state = _initial_state(p, float(sig[0])) if initial_state is None else initial_state
+    t = 0.0
+    for i, s in enumerate(sig):
+        s = float(s)
+        if i:
+            t = _carry(p, float(sig[i - 1]), s, t)
+        w, r, out["peak_x"][i] = _settle(p, s, state, t, transient, record, by_impacts=True,
+                                         samples=32, stick_velocity=stick_velocity)
+        up = np.flatnonzero(r.impact_stop == 1)[:max_points]
+        m = up.size
+        out["n_points"][i] = m
+        out["x"][i, :m] = r.impact_position[up, 0]
+        out["xdot"][i, :m] = r.impact_velocity_after[up, 0]
+        out["ydot"][i, :m] = r.impact_velocity_after[up, 1]
+        out["phase"][i, :m] = r.impact_phase[up]
+        out["sticking"][i] = r.sticking_intervals.shape[0] > 0
+        out["chatter"][i] = _chatter(r.impact_stop)
+        out["impacts"][i] = w.n_impacts + r.n_impacts
+        if lyapunov:
+            out["lyapunov"][i] = lyapunov_exponent(r)
+        state, t = r.final_state, r.t_final
+    return out
+
+
+def bifurcation_diagram(
+    params: Parameters,
+    sigma: Any,
+    direction: str = "both",
+    transient_impacts: int = 2000,
+    record_impacts: int = 200,
+    executor: Any = None,
+    *,
+    lyapunov: bool = True,
+    initial_state: Any = None,
+    stick_velocity: float | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> xr.Dataset:
+    """Brute-force bifurcation diagram: simulated Poincaré points versus σ, swept up/down.
+
+    At each σ (in sweep order, the final state of one σ starting the next with the forcing
+    phase kept continuous) ``transient_impacts`` impacts are discarded, then
+    ``record_impacts`` impacts are recorded; the Poincaré points are the impacts at y = +1
+    among them (the section of Fig. 10).
+
+    Parameters
+    ----------
+    params : Parameters
+        The system (μ > 0), including the force f.
+    sigma : array_like
+        Strictly increasing grid of rotor speeds σ > 0.
+    direction : {"up", "down", "both"}
+        Sweep direction(s); ``"both"`` runs the two sweeps (in parallel on an executor), so
+        hysteresis shows as a difference between them.
+    transient_impacts : int
+        Impacts discarded at each σ (≥ 0); the window also ends after 2·transient_impacts +
+        200 forcing periods so non-impacting motion does not stall it.
+    record_impacts : int
+        Impacts recorded at each σ (≥ 3).
+    executor : concurrent.futures.Executor, optional
+        Runs the sweeps (one task per direction). ``None``: serially.
+    lyapunov : bool
+        Compute the largest Lyapunov exponent of the impact map at each σ
+        (:func:`lyapunov_exponent`).
+    initial_state : array_like, optional
+        (x, y, ẋ, ẏ) at τ = 0 at the first σ of each sweep, |y| ≤ 1. Default: the linear
+        steady state where it fits in the rattle space, else rest.
+    stick_velocity : float, optional
+        Chatter-to-sticking threshold (default that of :func:`tunedimpact.simulate.simulate`).
+    progress : callable, optional
+        ``progress(done_sweeps, total_sweeps)``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``sweep`` (``"up"``/``"down"``), ``sigma``, ``point``. ``x``, ``xdot``,
+        ``ydot`` (just after the impact) and ``phase`` (nστ mod 2π) of each Poincaré point,
+        NaN-padded; ``n_points``; ``chatter`` (three or more consecutive impacts on one stop
+        in the window), ``sticking`` (the absorber was held at a stop), ``lyapunov`` (per
+        forcing period, NaN with sticking), ``x_spread`` (max − min of the Poincaré x: 0 for
+        a period-one motion), ``peak_x`` (peak |x| of the recorded motion) and ``impacts``.
+
+    Examples
+    --------
+    >>> from tunedimpact import Parameters
+    >>> ds = bifurcation_diagram(Parameters(restitution=0.8, force=0.005), [0.336],
+    ...                          "up", 12000, 40)
+    >>> float(ds.x_spread.max()) < 1e-6
+    True
+    """
+    from .simulate import DEFAULT_STICK_VELOCITY, _as_model, _check_state
+
+    p = _check_impacting(params)
+    sig = _check_grid(sigma)
+    if direction not in DIRECTIONS:
+        raise ParameterError("direction", direction, f"one of {DIRECTIONS}")
+    tr = _check_int("transient_impacts", transient_impacts, 0)
+    rec = _check_int("record_impacts", record_impacts, 3)
+    sv = DEFAULT_STICK_VELOCITY if stick_velocity is None else check_range(
+        "stick_velocity", stick_velocity, 0.0)
+    s0 = None
+    if initial_state is not None:
+        model, _, _ = _as_model(p, float(sig[0]))
+        s0 = _check_state(model, initial_state)
+    if progress is not None and not callable(progress):
+        raise ParameterError("progress", progress, "a callable progress(done, total)")
+    dirs = ["up", "down"] if direction == "both" else [direction]
+    tasks = []
+    for d in dirs:
+        order = sig if d == "up" else sig[::-1].copy()
+        tasks.append((_bifurcation_task, (p, order, tr, rec, rec, lyapunov, sv, s0)))
+    results = _run_tasks(tasks, executor, progress)
+    # Results are stored on the increasing σ grid whatever the sweep order.
+    for d, res in zip(dirs, results, strict=True):
+        if d == "down":
+            for key in res:
+                res[key] = res[key][::-1]
+    st = {k: np.stack([r[k] for r in results]) for k in results[0]}
+    pts = ("sweep", "sigma", "point")
+    per = ("sweep", "sigma")
+    with np.errstate(invalid="ignore"):
+        spread = np.where(st["n_points"] > 0,
+                          np.nanmax(np.where(np.isnan(st["x"]), -np.inf, st["x"]), axis=-1)
+                          - np.nanmin(np.where(np.isnan(st["x"]), np.inf, st["x"]), axis=-1),
+                          np.nan)
+    data = {
+        "x": _da(st["x"], pts, "blade angle x at impacts at y = +1", "psi0"),
+        "xdot": _da(st["xdot"], pts, "blade velocity ẋ just after the impact", "psi0 omega0"),
+        "ydot": _da(st["ydot"], pts, "absorber velocity ẏ just after the impact",
+                    "psi0 omega0"),
+        "phase": _da(st["phase"], pts, "forcing phase nστ mod 2π at the impact", "rad"),
+        "n_points": _da(st["n_points"], per, "Poincaré points recorded"),
+        "chatter": _da(st["chatter"], per, "chatter: >= 3 consecutive impacts on one stop"),
+        "sticking": _da(st["sticking"], per, "absorber held at a stop in the window"),
+        "lyapunov": _da(st["lyapunov"], per, "largest Lyapunov exponent of the impact map",
+                        "1/T"),
+        "x_spread": _da(spread, per, "max - min of the Poincaré x", "psi0"),
+        "peak_x": _da(st["peak_x"], per, "peak |x| of the recorded motion", "psi0"),
+        "impacts": _da(st["impacts"], per, "impacts simulated at this σ"),
+    }
+    coords = {
+        "sweep": ("sweep", np.array(dirs), {"long_name": "sweep direction"}),
+        "sigma": ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"}),
+        "point": ("point", np.arange(rec), {"long_name": "Poincaré point index"}),
+    }
+    attrs = dict(p.to_attrs())
+    attrs.update(title="Simulated bifurcation diagram (impacts at y = +1)",
+                 transient_impacts=tr, record_impacts=rec, stick_velocity=sv)
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+# ---------------------------------------------------------------------------------------
+# study analyses (registered with tunedimpact.study)
+# ---------------------------------------------------------------------------------------
+def _study_sweep_sigma(sweep: dict) -> np.ndarray:
+    from .study import SpecError
+
+    sig = np.asarray(sweep["sigma"], dtype=float)
+    if not np.all(sig > 0) or (sig.size > 1 and not np.all(np.diff(sig) > 0)):
+        raise SpecError("sweep.sigma", sig.tolist()[:4], "strictly increasing speeds > 0")
+    return sig
+
+
+def _peak_check(sweep: dict, options: dict) -> None:
+    from .study import SpecError
+
+    _study_sweep_sigma(sweep)
+    fs = np.asarray(sweep["force"], dtype=float)
+    if not np.all(fs >= 0):
+        raise SpecError("sweep.force", fs.tolist()[:4], "force levels >= 0")
+    if options["method"] not in PEAK_METHODS:
+        raise SpecError("options.method", options["method"], f"one of {PEAK_METHODS}")
+    if not 0.0 <= options["locked_damping"] < 1.0:
+        raise SpecError("options.locked_damping", options["locked_damping"], "in [0, 1)")
+    for key, lo in (("transient_periods", 1), ("record_periods", 1)):
+        if options[key] < lo:
+            raise SpecError(f"options.{key}", options[key], f"an integer >= {lo}")
+
+
+def _peak_outputs(sweep: dict, options: dict) -> dict:
+    _peak_check(sweep, options)
+    nf = len(sweep["force"])
+
+    def a(ln: str) -> dict:
+        return {"long_name": ln, "units": "psi0"}
+
+    outs = {"x_max_locked": (("force",), (nf,), a("peak |x| with the absorber locked"))}
+    if options["method"] == "orbits":
+        outs["x_max_periodic"] = (("force",), (nf,), a("peak |x|, paper's reading"))
+        outs["x_max_physical"] = (("force",), (nf,), a("peak |x|, stable and physical orbits"))
+        outs["x_max_linear"] = (("force",), (nf,), a("peak |x| of the non-impacting response"))
+    else:
+        outs["x_max_simulated"] = (("force",), (nf,), a("simulated peak |x|"))
+    return outs
+
+
+def _peak_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    ds = peak_response(p, sweep["force"], _study_sweep_sigma(sweep), options["method"],
+                       locked_damping=options["locked_damping"],
+                       transient_periods=options["transient_periods"],
+                       record_periods=options["record_periods"])
+    return {k: ds[k].values for k in _peak_outputs(sweep, options)}
+
+
+def _peak_coords(sweep: dict, options: dict) -> dict:
+    return {"force": np.asarray(sweep["force"], dtype=float)}
+
+
+def _bif_check(sweep: dict, options: dict) -> None:
+    from .study import SpecError
+
+    _study_sweep_sigma(sweep)
+    if options["direction"] not in DIRECTIONS:
+        raise SpecError("options.direction", options["direction"], f"one of {DIRECTIONS}")
+    if options["transient_impacts"] < 0:
+        raise SpecError("options.transient_impacts", options["transient_impacts"], ">= 0")
+    if options["record_impacts"] < 3:
+        raise SpecError("options.record_impacts", options["record_impacts"], ">= 3")
+
+
+def _bif_outputs(sweep: dict, options: dict) -> dict:
+    _bif_check(sweep, options)
+    nd = 2 if options["direction"] == "both" else 1
+    ns = len(sweep["sigma"])
+    nr = options["record_impacts"]
+    per = (("sweep", "sigma"), (nd, ns))
+    return {
+        "x": (("sweep", "sigma", "point"), (nd, ns, nr),
+              {"long_name": "blade angle x at impacts at y = +1", "units": "psi0"}),
+        "n_points": (*per, {"long_name": "Poincaré points recorded"}),
+        "chatter": (*per, {"long_name": "chatter in the window (0/1)"}),
+        "sticking": (*per, {"long_name": "sticking in the window (0/1)"}),
+        "lyapunov": (*per, {"long_name": "largest Lyapunov exponent", "units": "1/T"}),
+        "x_spread": (*per, {"long_name": "max - min of the Poincaré x", "units": "psi0"}),
+    }
+
+
+def _bif_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    ds = bifurcation_diagram(p, _study_sweep_sigma(sweep), options["direction"],
+                             options["transient_impacts"], options["record_impacts"])
+    return {k: ds[k].values.astype(float) for k in _bif_outputs(sweep, options)}
+
+
+def _bif_coords(sweep: dict, options: dict) -> dict:
+    # Only numeric extra axes can be stored (f8); the sweep order is up, down for "both".
+    return {"sigma": np.asarray(sweep["sigma"], dtype=float),
+            "point": np.arange(options["record_impacts"], dtype=float)}
+
+
+def _orbit_outputs(sweep: dict, options: dict) -> dict:
+    b = (("branch",), (2,))
+    return {
+        "peak_x": (*b, {"long_name": "peak |x| over the cycle", "units": "psi0"}),
+        "x0": (*b, {"long_name": "x just after the impact at y = +1", "units": "psi0"}),
+        "phase": (*b, {"long_name": "forcing phase nστ₀ mod 2π", "units": "rad"}),
+        "peak_y": (*b, {"long_name": "peak |y| (> 1: penetrating)", "units": "psi0"}),
+        "physical": (*b, {"long_name": "non-penetrating and sign conditions (0/1)"}),
+        "stable": (*b, {"long_name": "Floquet-stable (0/1)"}),
+        "max_multiplier": (*b, {"long_name": "largest Floquet multiplier modulus"}),
+        "X_linear": ((), (), {"long_name": "non-impacting |X|", "units": "psi0"}),
+        "f_cr": ((), (), {"long_name": "impact threshold f_cr"}),
+    }
+
+
+def _orbit_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    from .orbits import response_curve
+
+    if not sigma or sigma <= 0:
+        raise ParameterError("sigma", sigma, "> 0 for impacting orbits")
+    ds = response_curve(p, [sigma], period=options["period"]).isel(sigma=0)
+    out = {k: ds[k].values.astype(float) for k in ("peak_x", "x0", "phase", "peak_y",
+                                                     "physical", "stable", "max_multiplier")}
+    out["X_linear"] = float(ds["X_linear"])
+    out["f_cr"] = float(ds["f_cr"])
+    return out
+
+
+def _register() -> None:
+    from .study import Analysis, register_analysis
+
+    register_analysis(Analysis(
+        "peak_response", _peak_compute, _peak_outputs, needs_sigma=False,
+        options={"method": "orbits", "locked_damping": LOCKED_DAMPING,
+                 "transient_periods": 800, "record_periods": 200},
+        coords=_peak_coords, sweep_keys=("sigma", "force"),
+    ))
+    register_analysis(Analysis(
+        "bifurcation", _bif_compute, _bif_outputs, needs_sigma=False,
+        options={"direction": "both", "transient_impacts": 2000, "record_impacts": 200},
+        coords=_bif_coords, sweep_keys=("sigma",),
+    ))
+    register_analysis(Analysis(
+        "symmetric_orbit", _orbit_compute, _orbit_outputs, needs_sigma=True,
+        options={"period": 1}, coords=None,
+    ))
+
+
+_register()
