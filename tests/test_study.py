@@ -144,3 +144,15 @@ def test_sigkill_midway_then_resume_equals_uninterrupted(tmp_path):
     assert len(calls) - 1 == nblocks - calls[0] // 2
     fresh = run_study(spec, tmp_path / "fresh.zarr")
     assert resumed.identical(fresh)
+
+
+def test_grid_axis_that_the_analysis_produces_is_refused():
+    spec = {
+        "analysis": "peak_response",
+        "parameters": {"alpha": 0.84, "delta": 0.67, "tuning": 3.007},
+        "grid": {"restitution": [0.8], "force": [0.005]},
+        "sweep": {"sigma": {"start": 0.3, "stop": 0.4, "num": 11}, "force": [0.004, 0.005]},
+    }
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec)
+    assert err.value.field == "grid.force" and "[sweep]" in str(err.value)

@@ -308,6 +308,18 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         ):
             raise SpecError(f"options.{k}", v, f"of type {type(default).__name__}")
         options[k] = v
+    # An axis that the analysis itself produces (e.g. the force levels of a peak-response
+    # sweep) cannot also be a grid axis: the stored dimensions would collide.
+    produced = set(an.sweep_keys) | {
+        d for dims_, _shape, _attrs in an.outputs(sweep, options).values() for d in dims_
+    }
+    for k in grid:
+        if k in produced:
+            raise SpecError(
+                f"grid.{k}", grid_in[k],
+                f"not a grid axis for analysis {name!r}: it is one of its output dimensions "
+                "(give it in [sweep])",
+            )
     ex = data.get("execution", {})
     if not isinstance(ex, dict):
         raise SpecError("execution", ex, "a table")
