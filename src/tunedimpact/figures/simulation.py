@@ -137,8 +137,31 @@ def compute_fig9(quick: bool = False) -> xr.Dataset:
         pk.append(ss.period_impacts)
         pf.append(ss.period_forcing)
     n = min(len(v) for v in ys)
+    # The symmetric orbit that theory predicts at each σ (root 0, the larger impact speed),
+    # drawn over the simulated motion so the two can be compared; NaN where none exists.
+    from ..orbits import orbit_curve
+
+    npts = 200  # per half cycle; orbit_curve returns the full cycle (2 * npts samples)
+    oy = np.full((len(FIG9_SIGMAS), 2 * npts), np.nan)
+    oyd = np.full_like(oy, np.nan)
+    ostable = np.zeros(len(FIG9_SIGMAS), dtype=np.int8)
+    ophys = np.zeros(len(FIG9_SIGMAS), dtype=np.int8)
+    for i, sg in enumerate(FIG9_SIGMAS):
+        try:
+            oc = orbit_curve(_FIG9, sg, branch=0, points=npts)
+        except (ValueError, IndexError):
+            continue
+        oy[i], oyd[i] = oc["y"].values, oc["ydot"].values
+        ostable[i], ophys[i] = int(oc.attrs["stable"]), int(oc.attrs["physical"])
     ds = xr.Dataset(
         {
+            "orbit_y": (("sigma", "orbit_sample"), oy,
+                        {"long_name": "predicted symmetric orbit y", "units": _D}),
+            "orbit_ydot": (("sigma", "orbit_sample"), oyd,
+                           {"long_name": "predicted symmetric orbit ẏ", "units": _D}),
+            "orbit_stable": ("sigma", ostable, {"long_name": "predicted orbit is stable"}),
+            "orbit_physical": ("sigma", ophys,
+                               {"long_name": "predicted orbit respects the stops (Eq. 16)"}),
             "y": (("sigma", "sample"), np.array([v[-n:] for v in ys]),
                   {"long_name": "absorber displacement y", "units": _D}),
             "ydot": (("sigma", "sample"), np.array([v[-n:] for v in yds]),
@@ -171,7 +194,13 @@ def plot_fig9(ds: xr.Dataset):
     fig, axes = plt.subplots(2, 3, figsize=(10.0, 6.0), layout="constrained", sharex=True)
     for i, ax in enumerate(axes.flat):
         d = ds.isel(sigma=i)
-        ax.plot(d["y"], d["ydot"], lw=0.5)
+        ax.plot(d["y"], d["ydot"], lw=0.5, color="C0", label="simulated steady state")
+        if np.isfinite(d["orbit_y"].values).any():
+            stable, physical = bool(d["orbit_stable"]), bool(d["orbit_physical"])
+            what = ("stable" if stable else "unstable") + ("" if physical else ", penetrating")
+            ax.plot(d["orbit_y"], d["orbit_ydot"], color="k", lw=0.9,
+                    ls="-" if stable else "--", label=f"predicted orbit ({what})")
+        ax.legend(fontsize=6, loc="lower center")
         kind = str(d["steady_state"].values)
         label = kind if kind != "periodic" else (
             f"periodic {int(d['period_impacts'])}/{int(d['period_forcing'])}T")
