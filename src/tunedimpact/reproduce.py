@@ -63,7 +63,7 @@ class Statement:
         return math.nan
 
 
-STATEMENTS: list[Callable[[bool], Statement | list[Statement]]] = []
+STATEMENTS: list[Callable[[bool, Path | None], Statement | list[Statement]]] = []
 
 
 def _statement(fn):
@@ -73,7 +73,7 @@ def _statement(fn):
 
 # -- Section 5.1 / 3.2: tuning of the NASA rig --------------------------------------------
 @_statement
-def _tuning_from_gamma(quick: bool) -> list[Statement]:
+def _tuning_from_gamma(quick: bool, out: Path | None) -> list[Statement]:
     from .units import load_design
 
     p = Parameters.from_gamma(0.16, alpha=0.84, delta=0.67)
@@ -97,7 +97,7 @@ def _tuning_from_gamma(quick: bool) -> list[Statement]:
 
 
 @_statement
-def _sigma_res(quick: bool) -> list[Statement]:
+def _sigma_res(quick: bool, out: Path | None) -> list[Statement]:
     from .linear import resonance_speeds
 
     locked = _locked_resonance(PAPER)
@@ -125,7 +125,7 @@ def _locked_resonance(p: Parameters) -> float:
 
 
 @_statement
-def _no_resonance_band(quick: bool) -> Statement:
+def _no_resonance_band(quick: bool, out: Path | None) -> Statement:
     from .linear import no_resonance_band
 
     bands = no_resonance_band(PAPER.replace(tuning=3.0))
@@ -139,7 +139,7 @@ def _no_resonance_band(quick: bool) -> Statement:
 
 
 @_statement
-def _resonance_3007(quick: bool) -> Statement:
+def _resonance_3007(quick: bool, out: Path | None) -> Statement:
     from .linear import resonance_speeds
 
     roots = resonance_speeds(PAPER, 0.01, 1.0)
@@ -153,7 +153,7 @@ def _resonance_3007(quick: bool) -> Statement:
 
 
 @_statement
-def _fcr_2993(quick: bool) -> Statement:
+def _fcr_2993(quick: bool, out: Path | None) -> Statement:
     from .linear import critical_force
 
     p = PAPER.replace(tuning=2.993)
@@ -172,7 +172,7 @@ def _fcr_2993(quick: bool) -> Statement:
 
 # -- Sections 4–5: symmetric impacting orbits ------------------------------------------
 @_statement
-def _bifurcations(quick: bool) -> list[Statement]:
+def _bifurcations(quick: bool, out: Path | None) -> list[Statement]:
     from .orbits import locate_bifurcations
 
     recs = locate_bifurcations(PAPER, np.linspace(0.30, 0.40, 401 if quick else 1601))
@@ -209,7 +209,7 @@ def _bifurcations(quick: bool) -> list[Statement]:
 
 
 @_statement
-def _coexistence(quick: bool) -> Statement:
+def _coexistence(quick: bool, out: Path | None) -> Statement:
     from .orbits import response_curve
 
     s = np.linspace(0.30, 0.40, 201 if quick else 2001)
@@ -234,13 +234,114 @@ def _coexistence(quick: bool) -> Statement:
     )
 
 
-def paper_statements(quick: bool = False) -> list[Statement]:
+# -- Section 5.2, Fig. 11: design trends ------------------------------------------------
+def _figure_data(number: int, quick: bool, out: Path | None):
+    """The data of a figure: read back from ``out`` if reproduce just wrote it."""
+    import xarray as xr
+
+    from .figures import FIGURES
+
+    path = None if out is None else Path(out) / f"fig{number}.nc"
+    if path is not None and path.exists():
+        with xr.open_dataset(path) as ds:
+            return ds.load()
+    return FIGURES[str(number)].compute(quick=quick)
+
+
+def _trend(ds, panel: str, var: str, force_dim: str, f: float):
+    sub = ds.where(ds["panel"] == panel, drop=True)
+    vals = sub[var].sel({force_dim: f}, method="nearest").values
+    return sub, vals
+
+
+@_statement
+def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
+    ds = _figure_data(11, quick, out)
+    rows = []
+    for panel, coord, claim, want in (
+        ("a", "restitution", "lower restitution e lowers the peak blade response", "increasing"),
+        ("b", "mass_ratio", "a heavier absorber (higher μ) lowers the peak response", "decreasing"),
+    ):
+        parts = []
+        for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
+                                ("x_max_simulated", "sim_force", "simulated")):
+            sub, vals = _trend(ds, panel, var, fdim, 0.01)
+            keys = sub[coord].values
+            order = np.argsort(keys)
+            v = vals[order]
+            d = np.diff(v)
+            mono = (d > 0).all() if want == "increasing" else (d < 0).all()
+            parts.append(
+                f"{name} at f = 0.01: "
+                + ", ".join(f"{coord} {k:g} → {x:.3g}" for k, x in zip(keys[order], v, strict=True))
+                + (" (holds)" if mono else " (does not hold monotonically)")
+            )
+        rows.append(Statement(f"fig11{panel}_trend", f"§5.2, Fig. 11{panel}", claim,
+                              "yes", "; ".join(parts),
+                              "From the Fig. 11 data (orbit envelopes and simulated up/down "
+                              "sweeps, the simulation being the ground truth)."))
+    parts = []
+    for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
+                            ("x_max_simulated", "sim_force", "simulated")):
+        sub, vals = _trend(ds, "c", var, fdim, 0.01)
+        spread = (np.nanmax(vals) - np.nanmin(vals)) / np.nanmean(vals)
+        parts.append(f"{name}: relative spread over ñ = "
+                     f"{', '.join(f'{k:g}' for k in sub['tuning'].values)} is {spread:.0%} "
+                     f"at f = 0.01")
+    rows.append(Statement("fig11c_trend", "§5.2, Fig. 11c",
+                          "the peak response is insensitive to the tuning ñ in the impacting "
+                          "mode", "yes", "; ".join(parts),
+                          "Spread = (max − min)/mean of x_max over the three tunings."))
+    return rows
+
+
+@_statement
+def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
+    from .orbits import symmetric_orbits
+
+    rows = []
+    d7 = _figure_data(7, quick, out)
+    p7 = PAPER.replace(restitution=0.5, force=0.01, damping=0.01)
+    orb7 = symmetric_orbits(p7, 0.17)
+    o7 = ", ".join(f"{'stable' if o.stable else 'unstable'}"
+                   f"{'' if o.physical else ' penetrating'} (|κ|max = "
+                   f"{np.max(np.abs(o.multipliers)):.3g})" for o in orb7) or "none"
+    y = d7["y"].values
+    rows.append(Statement(
+        "fig7_motion", "§4, Fig. 7",
+        "a symmetric periodic impacting motion (impacts alternately at y = +1 and −1) is "
+        "the steady state at σ = 0.17, e = 0.5, f = 0.01, 1 % damping",
+        "symmetric", f"{d7.attrs['steady_state']}, {int(d7.attrs['period_impacts'])} impact "
+        f"per {int(d7.attrs['period_forcing'])} forcing period; y spans "
+        f"[{y.min():.3f}, {y.max():.3f}]",
+        f"Simulated from rest. The symmetric orbits there: {o7}; the model settles on a "
+        "one-sided motion instead (the symmetric one is unstable).",
+    ))
+    d10 = _figure_data(10, quick, out)
+    orb = symmetric_orbits(PAPER, 0.343)
+    peak_orbit = max((o.peak_x for o in orb), default=float("nan"))
+    peak_sim = float(np.nanmax(np.abs(d10["x_t"].values)))
+    rows.append(Statement(
+        "fig10_bound", "§5.2, Fig. 10",
+        "in the chaotic motion at σ = 0.343 the blade amplitude stays bounded by a value very "
+        "near the (penetrating) periodic orbit's", peak_orbit, peak_sim,
+        f"Max |x| over the {int(d10.attrs['recorded_impacts'])} recorded impacts after "
+        f"{int(d10.attrs['transient_impacts'])} transient ones, against the peak |x| of the "
+        "symmetric orbit (root 0) at the same σ.",
+    ))
+    return rows
+
+
+def paper_statements(quick: bool = False, out: str | Path | None = None) -> list[Statement]:
     """Evaluate every statement in :data:`STATEMENTS`.
 
     Parameters
     ----------
     quick : bool
         Coarser grids where a statement needs a sweep.
+    out : path, optional
+        Folder where :func:`reproduce` wrote the figure data; statements that need a
+        figure's data read it from there instead of computing it again.
 
     Returns
     -------
@@ -248,8 +349,8 @@ def paper_statements(quick: bool = False) -> list[Statement]:
     """
     rows: list[Statement] = []
     for fn in STATEMENTS:
-        out = fn(quick)
-        rows.extend(out if isinstance(out, list) else [out])
+        res = fn(quick, None if out is None else Path(out))
+        rows.extend(res if isinstance(res, list) else [res])
     return rows
 
 
@@ -353,6 +454,6 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
         written["figures"] += make_figure(n, out, quick=quick)
     if progress:
         progress("statements of the paper")
-    rows = paper_statements(quick=quick)
+    rows = paper_statements(quick=quick, out=out)
     written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0))
     return written
