@@ -266,6 +266,9 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
         for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
                                 ("x_max_simulated", "sim_force", "simulated")):
             sub, vals = _trend(ds, panel, var, fdim, 0.01)
+            if not np.isfinite(vals).any():
+                parts.append(f"{name}: not computed at this force (quick mode)")
+                continue
             keys = sub[coord].values
             order = np.argsort(keys)
             v = vals[order]
@@ -284,6 +287,9 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
     for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
                             ("x_max_simulated", "sim_force", "simulated")):
         sub, vals = _trend(ds, "c", var, fdim, 0.01)
+        if not np.isfinite(vals).any():
+            parts.append(f"{name}: not computed at this force (quick mode)")
+            continue
         spread = (np.nanmax(vals) - np.nanmin(vals)) / np.nanmean(vals)
         parts.append(f"{name}: relative spread over ñ = "
                      f"{', '.join(f'{k:g}' for k in sub['tuning'].values)} is {spread:.0%} "
