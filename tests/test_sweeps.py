@@ -138,9 +138,9 @@ def test_malformed_peak_response_spec_names_the_key(changes, key):
 
 
 def test_bad_method_refused_before_any_work(tmp_path):
-    spec = parse_spec(_study_spec(options={"method": "guess"}))
+    # Refused while the spec is parsed, so no store is ever created.
     with pytest.raises(SpecError, match="options.method"):
-        run_study(spec, tmp_path / "bad.zarr")
+        run_study(parse_spec(_study_spec(options={"method": "guess"})), tmp_path / "bad.zarr")
     assert not (tmp_path / "bad.zarr").exists()
 
 

@@ -1,12 +1,14 @@
 """Option types and input resolution shared by the subcommands (linear, simulate, orbits, ...).
 
-Use the ``Annotated`` aliases below as parameter types of a Typer command and pass the values
-to :func:`parameters_from_cli` (or :func:`inputs_from_cli` to get the ``[operating]`` table of
-a design file too)::
+Decorate a Typer command with :func:`with_parameter_options` to give it ``--design`` and
+every parameter override option; the command receives them as one dict ``inputs`` and passes
+it to :func:`parameters_from_cli` (or :func:`inputs_from_cli` to get the ``[operating]``
+table of a design file too)::
 
     @app.command("simulate")
-    def simulate_command(design: DesignOpt = None, mass_ratio: MassRatioOpt = None, ...):
-        params, phys = parameters_from_cli(design, mass_ratio=mass_ratio, ...)
+    @with_parameter_options
+    def simulate_command(inputs: dict, sigma: SigmaOpt = "0.33", ...):
+        params, phys = parameters_from_cli(**inputs)
 
 Every problem raises :class:`~tunedimpact.model.ParameterError` or
 :class:`~tunedimpact.cli.UserError`, which :func:`tunedimpact.cli.main` prints as one line
@@ -16,7 +18,10 @@ with exit code 2.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import re
+import typing
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -45,6 +50,7 @@ __all__ = [
     "inputs_from_cli",
     "parameters_from_cli",
     "sigma_from_cli",
+    "with_parameter_options",
 ]
 
 _PANEL = "Parameters (override the design file)"
@@ -123,6 +129,59 @@ _OVERRIDES = (
     "zeta2",
     "impact_law",
 )
+
+
+_PARAMETER_OPTIONS: dict[str, Any] = {
+    "design": DesignOpt,
+    "mass_ratio": MassRatioOpt,
+    "alpha": AlphaOpt,
+    "delta": DeltaOpt,
+    "tuning": TuningOpt,
+    "gamma": GammaOpt,
+    "order": OrderOpt,
+    "restitution": RestitutionOpt,
+    "force": ForceOpt,
+    "zeta1": Zeta1Opt,
+    "zeta2": Zeta2Opt,
+    "impact_law": ImpactLawOpt,
+}
+
+
+def with_parameter_options(command):
+    """Give a Typer command ``--design`` and all parameter override options.
+
+    The options are added to the command's signature (so Typer shows and parses them) and
+    handed to the command as one keyword argument ``inputs``: a dict with ``design`` and the
+    overrides, ready for ``parameters_from_cli(**inputs)`` or ``inputs_from_cli(**inputs)``.
+
+    Parameters
+    ----------
+    command : callable
+        A function with a keyword parameter ``inputs`` and its own Typer options.
+
+    Returns
+    -------
+    callable
+        The wrapped command.
+    """
+    hints = typing.get_type_hints(command, include_extras=True)
+    sig = inspect.signature(command)
+    own = [p.replace(annotation=hints.get(p.name, p.annotation))
+           for p in sig.parameters.values() if p.name != "inputs"]
+    added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                               annotation=ann) for name, ann in _PARAMETER_OPTIONS.items()]
+    own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own]
+
+    @functools.wraps(command)
+    def wrapper(**kwargs: Any):
+        inputs = {name: kwargs.pop(name, None) for name in _PARAMETER_OPTIONS}
+        return command(inputs=inputs, **kwargs)
+
+    del wrapper.__wrapped__  # Typer must see the new signature, not the wrapped one
+    wrapper.__signature__ = sig.replace(parameters=added + own,
+                                        return_annotation=inspect.Signature.empty)
+    wrapper.__annotations__ = {p.name: p.annotation for p in added + own}
+    return wrapper
 
 
 def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:

@@ -13,23 +13,13 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ._app import UserError, app
 from ._common import (
-    AlphaOpt,
-    DeltaOpt,
-    DesignOpt,
-    ForceOpt,
-    GammaOpt,
-    ImpactLawOpt,
-    MassRatioOpt,
-    OrderOpt,
-    RestitutionOpt,
-    TuningOpt,
-    Zeta1Opt,
-    Zeta2Opt,
     parameters_from_cli,
+    with_parameter_options,
 )
 
 
 @app.command("bifurcation")
+@with_parameter_options
 def bifurcation_command(
     sigma_min: Annotated[float, typer.Option("--sigma-min", help="Lowest rotor speed σ.")],
     sigma_max: Annotated[float, typer.Option("--sigma-max", help="Highest rotor speed σ.")],
@@ -50,18 +40,7 @@ def bifurcation_command(
     no_lyapunov: Annotated[
         bool, typer.Option("--no-lyapunov", help="Skip the Lyapunov exponent.")
     ] = False,
-    design: DesignOpt = None,
-    mass_ratio: MassRatioOpt = None,
-    alpha: AlphaOpt = None,
-    delta: DeltaOpt = None,
-    tuning: TuningOpt = None,
-    gamma: GammaOpt = None,
-    order: OrderOpt = None,
-    restitution: RestitutionOpt = None,
-    force: ForceOpt = None,
-    zeta1: Zeta1Opt = None,
-    zeta2: Zeta2Opt = None,
-    impact_law: ImpactLawOpt = None,
+    inputs: dict | None = None,
 ) -> None:
     """Simulate σ sweeps and record the Poincaré points (x at impacts at y = +1).
 
@@ -79,11 +58,7 @@ def bifurcation_command(
                         "0 < sigma-min <= sigma-max")
     if points > 1 and sigma_min == sigma_max:
         raise UserError("--sigma-min = --sigma-max: use --points 1 for a single speed")
-    params, _design = parameters_from_cli(
-        design, mass_ratio=mass_ratio, alpha=alpha, delta=delta, tuning=tuning, gamma=gamma,
-        order=order, restitution=restitution, force=force, zeta1=zeta1, zeta2=zeta2,
-        impact_law=impact_law,
-    )
+    params, _design = parameters_from_cli(**inputs)
     sigma = np.linspace(sigma_min, sigma_max, points)
     console = Console(stderr=True)
     t0 = time.perf_counter()

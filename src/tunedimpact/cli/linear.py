@@ -12,22 +12,11 @@ from rich.table import Table
 
 from ._app import UserError, app
 from ._common import (
-    AlphaOpt,
-    DeltaOpt,
-    DesignOpt,
-    ForceOpt,
-    GammaOpt,
-    ImpactLawOpt,
     JsonOpt,
-    MassRatioOpt,
-    OrderOpt,
-    RestitutionOpt,
     SpeedOpt,
-    TuningOpt,
-    Zeta1Opt,
-    Zeta2Opt,
     inputs_from_cli,
     sigma_from_cli,
+    with_parameter_options,
 )
 
 
@@ -37,19 +26,9 @@ def _num(x: float) -> float | None:
 
 
 @app.command("linear")
+@with_parameter_options
 def linear_command(
-    design: DesignOpt = None,
-    mass_ratio: MassRatioOpt = None,
-    alpha: AlphaOpt = None,
-    delta: DeltaOpt = None,
-    tuning: TuningOpt = None,
-    gamma: GammaOpt = None,
-    order: OrderOpt = None,
-    restitution: RestitutionOpt = None,
-    force: ForceOpt = None,
-    zeta1: Zeta1Opt = None,
-    zeta2: Zeta2Opt = None,
-    impact_law: ImpactLawOpt = None,
+    inputs: dict | None = None,
     sigma_min: Annotated[
         float | None, typer.Option("--sigma-min", help="Lower end of the resonance search (σ).")
     ] = None,
@@ -67,20 +46,7 @@ def linear_command(
     from ..linear import critical_force, no_resonance_band, resonance_speeds
     from ..units import speed_from_sigma
 
-    loaded = inputs_from_cli(
-        design,
-        mass_ratio=mass_ratio,
-        alpha=alpha,
-        delta=delta,
-        tuning=tuning,
-        gamma=gamma,
-        order=order,
-        restitution=restitution,
-        force=force,
-        zeta1=zeta1,
-        zeta2=zeta2,
-        impact_law=impact_law,
-    )
+    loaded = inputs_from_cli(**inputs)
     p, phys = loaded.parameters, loaded.design
     lo_default, hi_default = loaded.sigma_range or (0.0, math.inf)
     lo = lo_default if sigma_min is None else sigma_min

@@ -14,20 +14,9 @@ from rich.table import Table
 
 from ._app import UserError, app
 from ._common import (
-    AlphaOpt,
-    DeltaOpt,
-    DesignOpt,
-    ForceOpt,
-    GammaOpt,
-    ImpactLawOpt,
     JsonOpt,
-    MassRatioOpt,
-    OrderOpt,
-    RestitutionOpt,
-    TuningOpt,
-    Zeta1Opt,
-    Zeta2Opt,
     parameters_from_cli,
+    with_parameter_options,
 )
 
 
@@ -37,19 +26,9 @@ def _num(x) -> float | None:
 
 
 @app.command("orbits")
+@with_parameter_options
 def orbits_command(
-    design: DesignOpt = None,
-    mass_ratio: MassRatioOpt = None,
-    alpha: AlphaOpt = None,
-    delta: DeltaOpt = None,
-    tuning: TuningOpt = None,
-    gamma: GammaOpt = None,
-    order: OrderOpt = None,
-    restitution: RestitutionOpt = None,
-    force: ForceOpt = None,
-    zeta1: Zeta1Opt = None,
-    zeta2: Zeta2Opt = None,
-    impact_law: ImpactLawOpt = None,
+    inputs: dict | None = None,
     sigma_min: Annotated[float, typer.Option("--sigma-min", help="Lowest σ.")] = 0.30,
     sigma_max: Annotated[float, typer.Option("--sigma-max", help="Highest σ.")] = 0.40,
     points: Annotated[int, typer.Option("--points", help="σ grid points (≥ 2).")] = 2000,
@@ -69,11 +48,7 @@ def orbits_command(
     from ..figures import write_dataset
     from ..orbits import bifurcations_dataset, locate_bifurcations, response_curve
 
-    params, _design = parameters_from_cli(
-        design, mass_ratio=mass_ratio, alpha=alpha, delta=delta, tuning=tuning, gamma=gamma,
-        order=order, restitution=restitution, force=force, zeta1=zeta1, zeta2=zeta2,
-        impact_law=impact_law,
-    )
+    params, _design = parameters_from_cli(**inputs)
     if not (0 < sigma_min < sigma_max) or not math.isfinite(sigma_max):
         raise UserError(f"--sigma-min/--sigma-max: need 0 < min < max (got {sigma_min}, "
                         f"{sigma_max})")

@@ -14,39 +14,18 @@ from rich.table import Table
 
 from ._app import UserError, app
 from ._common import (
-    AlphaOpt,
-    DeltaOpt,
-    DesignOpt,
-    ForceOpt,
-    GammaOpt,
-    ImpactLawOpt,
-    MassRatioOpt,
-    OrderOpt,
-    RestitutionOpt,
-    TuningOpt,
-    Zeta1Opt,
-    Zeta2Opt,
     parameters_from_cli,
     sigma_from_cli,
+    with_parameter_options,
 )
 
 _PLOTS = ("phase", "time", "poincare")
 
 
 @app.command("simulate")
+@with_parameter_options
 def simulate_command(
-    design: DesignOpt = None,
-    mass_ratio: MassRatioOpt = None,
-    alpha: AlphaOpt = None,
-    delta: DeltaOpt = None,
-    tuning: TuningOpt = None,
-    gamma: GammaOpt = None,
-    order: OrderOpt = None,
-    restitution: RestitutionOpt = None,
-    force: ForceOpt = None,
-    zeta1: Zeta1Opt = None,
-    zeta2: Zeta2Opt = None,
-    impact_law: ImpactLawOpt = None,
+    inputs: dict | None = None,
     sigma: Annotated[
         str, typer.Option("--sigma", help="Rotor speed: σ, or with a unit ('900rpm').")
     ] = "0.33",
@@ -77,11 +56,7 @@ def simulate_command(
     """Simulate the absorber exactly (impacts, chatter, sticking) and summarise the run."""
     from ..simulate import simulate
 
-    params, phys = parameters_from_cli(
-        design, mass_ratio=mass_ratio, alpha=alpha, delta=delta, tuning=tuning, gamma=gamma,
-        order=order, restitution=restitution, force=force, zeta1=zeta1, zeta2=zeta2,
-        impact_law=impact_law,
-    )
+    params, phys = parameters_from_cli(**inputs)
     sig = sigma_from_cli([sigma], phys, option="--sigma")
     s = float(sig[0])
     if plot is not None and plot not in _PLOTS:
