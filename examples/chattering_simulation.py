@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     # At every release the constraint force of the held motion is zero (to round-off).
     model = run.model
     worst = 0.0
-    for start, end, side in iv[:-1]:
+    for _start, end, side in iv[:-1]:
         held = model.held_upper if side == 1 else model.held_lower
         s_end = run.trajectory([end])[0]
         worst = max(worst, abs(float(held.constraint_force(end, s_end[[0, 2]], end))))
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     fig, (a1, a3, a2) = plt.subplots(1, 3, figsize=(13, 3.6), layout="constrained")
     a1.plot(t, s[:, 1], lw=0.6, label="y (absorber)")
     a1.plot(t, s[:, 0] / np.abs(s[:, 0]).max(), lw=0.6, label="x / max|x| (blade)")
-    for start, end, side in iv:
+    for start, end, _side in iv:
         a1.axvspan(start, end, color="0.85", lw=0)
     a1.set_xlabel("τ")
     a1.set_ylabel("y, x (scaled)")

@@ -16,12 +16,17 @@ import tunedimpact
 def _public_objects():
     seen = {}
     mods = [tunedimpact] + [
-        importlib.import_module(f"tunedimpact.{m.name}")
-        for m in pkgutil.iter_modules(tunedimpact.__path__)
-        if not m.name.startswith("_") and m.name != "cli"
+        importlib.import_module(m.name)
+        for m in pkgutil.walk_packages(tunedimpact.__path__, prefix="tunedimpact.")
+        if not any(part.startswith("_") for part in m.name.split("."))
+        and not m.name.startswith("tunedimpact.cli")
     ]
     for mod in mods:
-        for name in getattr(mod, "__all__", []):
+        names = getattr(mod, "__all__", None)
+        if names is None:  # modules without __all__: their own public functions
+            names = [n for n, o in vars(mod).items() if not n.startswith("_")
+                     and getattr(o, "__module__", None) == mod.__name__]
+        for name in names:
             obj = getattr(mod, name)
             if (inspect.isfunction(obj) or inspect.isclass(obj)) and id(obj) not in seen:
                 if getattr(obj, "__module__", "").startswith("tunedimpact"):

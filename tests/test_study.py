@@ -7,14 +7,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tunedimpact.cli import main
 from tunedimpact.model import modes
-from tunedimpact.study import SpecError, load_spec, open_study, parse_spec, run_study
+from tunedimpact.study import SpecError, load_spec, parse_spec, run_study
 
 BASE = {
     "analysis": "modes",

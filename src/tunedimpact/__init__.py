@@ -4,16 +4,7 @@ The data flow is parameters → matrices → free flight → impacts → simulat
 orbits → sweeps and studies → figures / CLI; each stage is one module.
 """
 
-from .model import IMPACT_LAWS as IMPACT_LAWS
-from .model import ParameterError as ParameterError
-from .model import Parameters as Parameters
-from .model import apply_impact as apply_impact
-from .model import damping_matrix as damping_matrix
-from .model import energy as energy
-from .model import impact_coefficient as impact_coefficient
-from .model import mass_matrix as mass_matrix
-from .model import modes as modes
-from .model import stiffness_matrix as stiffness_matrix
+from .flight import LinearSystem as LinearSystem
 from .linear import campbell as campbell
 from .linear import complex_amplitudes as complex_amplitudes
 from .linear import critical_force as critical_force
@@ -29,15 +20,16 @@ from .linear import resonance_speeds as resonance_speeds
 from .linear import resonance_vs_tuning as resonance_vs_tuning
 from .linear import response_denominator as response_denominator
 from .linear import steady_state as steady_state
-from .units import Design as Design
-from .units import DesignError as DesignError
-from .units import DesignFile as DesignFile
-from .units import dimensionless_force as dimensionless_force
-from .units import load_design as load_design
-from .units import parse_quantity as parse_quantity
-from .units import physical_force as physical_force
-from .units import sigma_from_speed as sigma_from_speed
-from .units import speed_from_sigma as speed_from_sigma
+from .model import IMPACT_LAWS as IMPACT_LAWS
+from .model import ParameterError as ParameterError
+from .model import Parameters as Parameters
+from .model import apply_impact as apply_impact
+from .model import damping_matrix as damping_matrix
+from .model import energy as energy
+from .model import impact_coefficient as impact_coefficient
+from .model import mass_matrix as mass_matrix
+from .model import modes as modes
+from .model import stiffness_matrix as stiffness_matrix
 from .orbits import Orbit as Orbit
 from .orbits import SymmetricOrbit as SymmetricOrbit
 from .orbits import bifurcating_orbit as bifurcating_orbit
@@ -48,21 +40,43 @@ from .orbits import orbit_curve as orbit_curve
 from .orbits import periodic_orbit as periodic_orbit
 from .orbits import response_curve as response_curve
 from .orbits import symmetric_orbits as symmetric_orbits
+from .simulate import HybridModel as HybridModel
+from .simulate import Simulation as Simulation
+from .simulate import Status as SimulationStatus
+from .simulate import SteadyState as SteadyState
+from .simulate import impact_map as impact_map
+from .simulate import simulate as simulate
+from .simulate import steady_state as simulated_steady_state
+from .study import load_spec as load_spec
+from .study import make_executor as make_executor
+from .study import open_study as open_study
+from .study import run_study as run_study
 from .sweeps import LOCKED_DAMPING as LOCKED_DAMPING
 from .sweeps import bifurcation_diagram as bifurcation_diagram
 from .sweeps import lyapunov_exponent as lyapunov_exponent
 from .sweeps import peak_response as peak_response
-from .simulate import HybridModel as HybridModel
-from .simulate import Simulation as Simulation
-from .simulate import SteadyState as SteadyState
-from .simulate import Status as SimulationStatus
-from .simulate import impact_map as impact_map
-from .simulate import simulate as simulate
-from .simulate import steady_state as simulated_steady_state
+from .units import Design as Design
+from .units import DesignError as DesignError
+from .units import DesignFile as DesignFile
+from .units import dimensionless_force as dimensionless_force
+from .units import load_design as load_design
+from .units import parse_quantity as parse_quantity
+from .units import physical_force as physical_force
+from .units import sigma_from_speed as sigma_from_speed
+from .units import speed_from_sigma as speed_from_sigma
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "LOCKED_DAMPING",
+    "LinearSystem",
+    "bifurcation_diagram",
+    "load_spec",
+    "lyapunov_exponent",
+    "make_executor",
+    "open_study",
+    "peak_response",
+    "run_study",
     "IMPACT_LAWS",
     "ParameterError",
     "Parameters",

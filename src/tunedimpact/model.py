@@ -48,26 +48,36 @@ class ParameterError(ValueError):
     ``restitution = 1.5 is out of range: must be in [0, 1]``.
     """
 
-    def __init__(self, field: str, value: Any, allowed: str):
+    def __init__(self, field: str, value: Any, allowed: str, *, problem: str = "is out of range"):
+        if isinstance(value, np.generic):
+            value = value.item()  # show 2.0, not np.float64(2.0)
         self.field = field
         self.value = value
         self.allowed = allowed
-        super().__init__(f"{field} = {value!r} is out of range: must be {allowed}")
+        super().__init__(f"{field} = {value!r} {problem}: must be {allowed}")
 
 
-def _real(field: str, value: Any, allowed: str) -> float:
-    """Coerce to a finite float or raise a ParameterError naming the field."""
+def _real(field: str, value: Any, allowed: str, *, fractions: bool = False) -> float:
+    """Coerce to a finite float or raise a ParameterError naming the field.
+
+    Only real numbers are accepted (bool and strings are refused), except that with
+    ``fractions=True`` a :class:`~fractions.Fraction` or a string such as ``"3/2"`` is read
+    as a simple fraction (the engine order n).
+    """
+    if fractions and isinstance(value, str | Fraction):
+        try:
+            value = float(Fraction(value))
+        except (ValueError, ZeroDivisionError, OverflowError):
+            raise ParameterError(field, value, f"a number or a fraction such as 3/2, {allowed}",
+                                 problem="is not a number") from None
     if isinstance(value, bool) or not isinstance(value, numbers.Real | np.floating | np.integer):
-        if isinstance(value, str | Fraction):
-            try:
-                value_f = float(Fraction(value))
-            except (ValueError, ZeroDivisionError):
-                raise ParameterError(field, value, f"a real number, {allowed}") from None
-            return _real(field, value_f, allowed)
-        raise ParameterError(field, value, f"a real number, {allowed}")
-    v = float(value)
+        raise ParameterError(field, value, f"a real number, {allowed}", problem="has the wrong type")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
     if not math.isfinite(v):
-        raise ParameterError(field, value, f"finite, {allowed}")
+        raise ParameterError(field, value, f"finite, {allowed}", problem="is not finite")
     return v
 
 
@@ -79,6 +89,7 @@ def check_range(
     *,
     lo_open: bool = False,
     hi_open: bool = False,
+    fractions: bool = False,
 ) -> float:
     """Validate a scalar against an interval; return it as float.
 
@@ -92,6 +103,8 @@ def check_range(
         Interval bounds (None: unbounded on that side).
     lo_open, hi_open : bool
         Whether the bound itself is excluded.
+    fractions : bool
+        Also accept a fraction given as a string or :class:`~fractions.Fraction` ("3/2").
 
     Returns
     -------
@@ -107,7 +120,7 @@ def check_range(
     lo_s = "-inf" if lo is None else f"{lo:g}"
     hi_s = "inf" if hi is None else f"{hi:g}"
     allowed = f"in {left}{lo_s}, {hi_s}{right}"
-    v = _real(field, value, allowed)
+    v = _real(field, value, allowed, fractions=fractions)
     if lo is not None and (v < lo or (lo_open and v == lo)):
         raise ParameterError(field, value, allowed)
     if hi is not None and (v > hi or (hi_open and v == hi)):
@@ -201,7 +214,7 @@ class Parameters:
         set_(self, "alpha", check_range("alpha", self.alpha, 0.0, 1.0, lo_open=True, hi_open=True))
         set_(self, "delta", check_range("delta", self.delta, 0.0))
         set_(self, "tuning", check_range("tuning", self.tuning, 0.0, lo_open=True))
-        set_(self, "order", check_range("order", self.order, 0.0, lo_open=True))
+        set_(self, "order", check_range("order", self.order, 0.0, lo_open=True, fractions=True))
         set_(self, "restitution", check_range("restitution", self.restitution, 0.0, 1.0))
         set_(self, "force", check_range("force", self.force, 0.0))
         d = self.damping
@@ -215,6 +228,20 @@ class Parameters:
         set_(self, "damping", z)
         if self.impact_law not in IMPACT_LAWS:
             raise ParameterError("impact_law", self.impact_law, f"one of {IMPACT_LAWS}")
+        # Extreme but in-range values can still overflow the derived quantities (γ, M, K);
+        # refuse them here rather than let a later computation fail obscurely.
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            try:
+                derived = (self.gamma, float(self.order) ** 2, self.delta * self.order**2,
+                           self.mass_ratio * (self.alpha + self.gamma) ** 2 * (1 + self.delta))
+            except (OverflowError, ZeroDivisionError):
+                derived = (math.inf,)
+        if not all(math.isfinite(v) for v in derived) or self.gamma <= 0.0:
+            worst = max(("tuning", self.tuning), ("delta", self.delta), ("order", self.order),
+                        ("mass_ratio", self.mass_ratio), key=lambda kv: abs(math.log10(
+                            max(abs(kv[1]), 1e-300))))
+            raise ParameterError(worst[0], worst[1],
+                                 "of a size that keeps γ, M and K finite (|log10| < ~150)")
 
     # -- derived quantities -------------------------------------------------------------
     @property

@@ -276,7 +276,8 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
             mono = (d > 0).all() if want == "increasing" else (d < 0).all()
             parts.append(
                 f"{name} at f = 0.01: "
-                + ", ".join(f"{coord} {k:g} → {x:.3g}" for k, x in zip(keys[order], v, strict=True))
+                + ", ".join(f"{coord} {k:g} → " + (f"{x:.3g}" if np.isfinite(x) else "not computed")
+                            for k, x in zip(keys[order], v, strict=True))
                 + (" (holds)" if mono else " (does not hold monotonically)")
             )
         rows.append(Statement(f"fig11{panel}_trend", f"§5.2, Fig. 11{panel}", claim,
@@ -309,9 +310,12 @@ def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
     d7 = _figure_data(7, quick, out)
     p7 = PAPER.replace(restitution=0.5, force=0.01, damping=0.01)
     orb7 = symmetric_orbits(p7, 0.17)
-    o7 = ", ".join(f"{'stable' if o.stable else 'unstable'}"
-                   f"{'' if o.physical else ' penetrating'} (|κ|max = "
-                   f"{np.max(np.abs(o.multipliers)):.3g})" for o in orb7) or "none"
+    def _describe(o) -> str:
+        kind = ("stable" if o.stable else "unstable") + ("" if o.physical else ", penetrating")
+        m = np.abs(np.asarray(o.multipliers))
+        return kind + (f" (max |multiplier| = {np.max(m):.3g})" if np.isfinite(m).all() else "")
+
+    o7 = "; ".join(_describe(o) for o in orb7) or "none"
     y = d7["y"].values
     rows.append(Statement(
         "fig7_motion", "§4, Fig. 7",
@@ -330,10 +334,14 @@ def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
     rows.append(Statement(
         "fig10_bound", "§5.2, Fig. 10",
         "in the chaotic motion at σ = 0.343 the blade amplitude stays bounded by a value very "
-        "near the (penetrating) periodic orbit's", peak_orbit, peak_sim,
-        f"Max |x| over the {int(d10.attrs['recorded_impacts'])} recorded impacts after "
-        f"{int(d10.attrs['transient_impacts'])} transient ones, against the peak |x| of the "
-        "symmetric orbit (root 0) at the same σ.",
+        "near the peak of the underlying (penetrating) periodic orbit",
+        "≈ the orbit's peak",
+        f"max |x| = {peak_sim:.4g} against the orbit's peak |x| = {peak_orbit:.4g} "
+        f"(ratio {peak_sim / peak_orbit:.2f})",
+        f"Max |x| of the simulated x(τ) over the {int(d10.attrs['recorded_impacts'])} recorded "
+        f"impacts after {int(d10.attrs['transient_impacts'])} transient ones; the orbit is the "
+        "symmetric solution of the matching conditions (root 0) at the same σ. Bounded, but "
+        "well below the orbit's peak rather than 'very near' it.",
     ))
     return rows
 

@@ -12,13 +12,13 @@ import sys
 from ._app import UserError, app, fail
 
 # Subcommand modules register their commands on `app` at import time.
-from . import figure as _figure  # noqa: F401,E402
-from . import linear as _linear  # noqa: F401,E402
-from . import reproduce as _reproduce  # noqa: F401,E402
-from . import study as _study  # noqa: F401,E402
-from . import bifurcation as _bifurcation  # noqa: F401,E402
-from . import orbits as _orbits  # noqa: F401,E402
-from . import simulate as _simulate  # noqa: F401,E402
+from . import bifurcation as _bifurcation
+from . import figure as _figure
+from . import linear as _linear
+from . import orbits as _orbits
+from . import reproduce as _reproduce
+from . import simulate as _simulate
+from . import study as _study
 
 __all__ = ["app", "main", "UserError", "fail"]
 
@@ -35,6 +35,10 @@ def main(argv: list[str] | None = None) -> None:
     except FileNotFoundError as exc:
         print(f"error: file not found: {exc.filename}", file=sys.stderr)
         raise SystemExit(2) from None
+    except OSError as exc:  # unwritable --out, a file where a folder is needed, no scheduler
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
+        raise SystemExit(2) from None
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         raise SystemExit(130) from None
@@ -44,6 +48,8 @@ def main(argv: list[str] | None = None) -> None:
         if type(exc).__name__ == "Abort":
             raise SystemExit(130) from None
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
-            print(f"error: {exc.format_message()}", file=sys.stderr)
+            message = exc.format_message()
+            if message:  # an empty one follows the help text of a bare `tunedimpact`
+                print(f"error: {message}", file=sys.stderr)
             raise SystemExit(2) from None
         raise

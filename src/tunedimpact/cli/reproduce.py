@@ -25,7 +25,7 @@ def reproduce_command(
     with console.status("starting") as status:
 
         def progress(step: str) -> None:
-            console.log(f"{step}")
+            console.print(f"[dim]{time.strftime('%H:%M:%S')}[/dim] {step}")
             status.update(step)
 
         written = reproduce(out, quick=quick, progress=progress)

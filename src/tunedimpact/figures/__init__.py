@@ -137,7 +137,7 @@ def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = F
 
 
 # Figure modules register themselves when imported.
-from . import linear as _linear  # noqa: E402,F401
-from . import orbits as _orbits  # noqa: E402,F401
-from . import simulation as _simulation  # noqa: E402,F401
-from . import studies as _studies  # noqa: E402,F401
+from . import linear as _linear
+from . import orbits as _orbits
+from . import simulation as _simulation
+from . import studies as _studies

@@ -57,13 +57,33 @@ def _sigma(quick: bool, hi: float, n_full: int = 2001, n_quick: int = 201) -> np
 
 # -- Figure 2: natural frequencies ---------------------------------------------------------
 def compute_fig2(quick: bool = False) -> xr.Dataset:
-    """ω₁, ω₂, ω₁₁, ω₂₂ over σ in [0, 1] for the caption's parameters."""
+    """ω₁, ω₂, ω₁₁, ω₂₂ over σ in [0, 1] for the caption's parameters.
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grid (for tests and previews).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     ds = frequency_curves(PAPER, _sigma(quick, 1.0))
     return ds[["omega1", "omega2", "omega11", "omega22"]]
 
 
 def plot_fig2(ds: xr.Dataset):
-    """Fig. 2: ω₁₁ dashed, ω₂₂ dash-dot, ω₁ solid, ω₂ dotted."""
+    """Fig. 2: ω₁₁ dashed, ω₂₂ dash-dot, ω₁ solid, ω₂ dotted.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The data of the matching ``compute`` function.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _new_figure()
     sig = ds["sigma"].values
     labels = {
@@ -85,13 +105,33 @@ def plot_fig2(ds: xr.Dataset):
 
 # -- Figure 3: modal ratios ----------------------------------------------------------------
 def compute_fig3(quick: bool = False) -> xr.Dataset:
-    """Modal ratios r₁, r₂ and the locked-mode references r₁₁, r₂₂ over σ in [0, 1]."""
+    """Modal ratios r₁, r₂ and the locked-mode references r₁₁, r₂₂ over σ in [0, 1].
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grid (for tests and previews).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     ds = frequency_curves(PAPER, _sigma(quick, 1.0))
     return ds[["r1", "r2", "r11", "r22"]]
 
 
 def plot_fig3(ds: xr.Dataset):
-    """Fig. 3: same styles as Fig. 2 (r₁₁ dashed, r₂₂ dash-dot, r₁ solid, r₂ dotted)."""
+    """Fig. 3: same styles as Fig. 2 (r₁₁ dashed, r₂₂ dash-dot, r₁ solid, r₂ dotted).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The data of the matching ``compute`` function.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _new_figure()
     sig = ds["sigma"].values
     spec = {
@@ -112,7 +152,17 @@ def plot_fig3(ds: xr.Dataset):
 
 # -- Figure 4: Campbell diagram ------------------------------------------------------------
 def compute_fig4(quick: bool = False) -> xr.Dataset:
-    """Bare blade (μ = 0, δ = 0.67): ω₁₁ = √(1 + δσ²) and order lines n = 1…4, σ in [0, 0.5]."""
+    """Bare blade (μ = 0, δ = 0.67): ω₁₁ = √(1 + δσ²) and order lines n = 1…4, σ in [0, 0.5].
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grid (for tests and previews).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     p = PAPER.replace(mass_ratio=0.0)
     ds = campbell(p, _sigma(quick, 0.5), orders=(1, 2, 3, 4))
     ds = ds[["omega11", "excitation", "resonance_sigma", "resonance_omega"]]
@@ -122,7 +172,17 @@ def compute_fig4(quick: bool = False) -> xr.Dataset:
 
 
 def plot_fig4(ds: xr.Dataset):
-    """Fig. 4: ω₁₁ solid, order lines nσ dashed (grey), resonances marked."""
+    """Fig. 4: ω₁₁ solid, order lines nσ dashed (grey), resonances marked.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The data of the matching ``compute`` function.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _new_figure()
     sig = ds["sigma"].values
     ax.plot(
@@ -151,7 +211,17 @@ def plot_fig4(ds: xr.Dataset):
 
 # -- Figure 5: resonance frequency versus tuning ----------------------------------------
 def compute_fig5(quick: bool = False) -> xr.Dataset:
-    """ω_r(ñ) for n = 3, ñ in [2.8, 3.2], with the no-resonance band in ``attrs``."""
+    """ω_r(ñ) for n = 3, ñ in [2.8, 3.2], with the no-resonance band in ``attrs``.
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grid (for tests and previews).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     nt = np.linspace(2.8, 3.2, 401 if quick else 4001)
     ds = resonance_vs_tuning(PAPER, nt)
     band = [b for b in no_resonance_band(PAPER) if b[1] >= nt[0] and b[0] <= nt[-1]]
@@ -161,7 +231,17 @@ def compute_fig5(quick: bool = False) -> xr.Dataset:
 
 
 def plot_fig5(ds: xr.Dataset):
-    """Fig. 5: ω_r versus ñ; solid where the in-phase mode resonates, dotted for out-of-phase."""
+    """Fig. 5: ω_r versus ñ; solid where the in-phase mode resonates, dotted for out-of-phase.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The data of the matching ``compute`` function.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _new_figure()
     nt = ds["tuning"].values
     wr = ds["omega_r"].values
@@ -186,7 +266,17 @@ def plot_fig5(ds: xr.Dataset):
 
 # -- Figure 6: critical force --------------------------------------------------------------
 def compute_fig6(quick: bool = False) -> xr.Dataset:
-    """f_cr(σ) for ñ = 2.993, 3, 3.007 (dimension ``tuning``), σ in [0, 0.6]."""
+    """f_cr(σ) for ñ = 2.993, 3, 3.007 (dimension ``tuning``), σ in [0, 0.6].
+
+    Parameters
+    ----------
+    quick : bool
+        Coarser grid (for tests and previews).
+
+    Returns
+    -------
+    xarray.Dataset
+    """
     sig = _sigma(quick, 0.6, n_full=6001, n_quick=601)
     tunings = np.array(list(FIG6_TUNINGS))
     fcr = np.stack([critical_force(PAPER.replace(tuning=float(t)), sig) for t in tunings])
@@ -209,7 +299,17 @@ def compute_fig6(quick: bool = False) -> xr.Dataset:
 
 
 def plot_fig6(ds: xr.Dataset):
-    """Fig. 6: ñ = 2.993 dashed, 3 solid, 3.007 dotted."""
+    """Fig. 6: ñ = 2.993 dashed, 3 solid, 3.007 dotted.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The data of the matching ``compute`` function.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig, ax = _new_figure()
     sig = ds["sigma"].values
     for t in ds["tuning"].values:
