@@ -48,8 +48,10 @@ def test_design_files_load(name):
     assert rig.parameters.order == 3
 
 
-def test_study_spec_example_parses():
+def test_study_spec_examples_parse():
     from tunedimpact.study import load_spec
 
     spec = load_spec(EXAMPLES / "fig11_restitution.toml")
     assert spec.analysis == "peak_response" and spec.shape == (4,)
+    hub = load_spec(EXAMPLES / "hub_radius_study.toml")
+    assert hub.shape == (3, 41) and hub.design is not None

@@ -124,7 +124,7 @@ def test_sigkill_midway_then_resume_equals_uninterrupted(tmp_path):
     cmd = [sys.executable, "-m", "tunedimpact", "study", str(spec_path), "--out", str(store),
            "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    done_dir = store / "_done" / "c"
+    done_dir = store / "progress" / "done" / "c"
     deadline = time.time() + 180
     while time.time() < deadline:
         if done_dir.exists() and len(list(done_dir.iterdir())) >= 20:
@@ -155,3 +155,57 @@ def test_grid_axis_that_the_analysis_produces_is_refused():
     with pytest.raises(SpecError) as err:
         parse_spec(spec)
     assert err.value.field == "grid.force" and "[sweep]" in str(err.value)
+
+
+def test_grid_over_physical_design_quantities(tmp_path):
+    """A [design] base with a grid in physical units: each point converts to Parameters."""
+    from tunedimpact import Parameters
+    from tunedimpact.units import Design
+
+    design = {
+        "blade_length": "6 in", "trough_radius": "1.031 in", "ball_radius": "0.0625 in",
+        "placement": "tip", "mass_ratio": 0.024, "omega0": "282 rad/s", "order": 3,
+    }
+    spec = parse_spec({
+        "analysis": "modes",
+        "design": design,
+        "grid": {"hub_radius": ["3 in", "4 in", "5 in"], "sigma": [0.2, 0.3]},
+    })
+    ds = run_study(spec, tmp_path / "d.zarr")
+    np.testing.assert_allclose(ds["hub_radius"].values, np.array([3, 4, 5]) * 0.0254)
+    assert ds["hub_radius"].attrs["units"] == "m"
+    for r_in in (3, 4, 5):
+        p = Design(**design, hub_radius=f"{r_in} in").to_parameters()
+        assert isinstance(p, Parameters)
+        w, _ = modes(p, np.array([0.2, 0.3]))
+        np.testing.assert_array_equal(
+            ds["omega1"].sel(hub_radius=r_in * 0.0254).values, w[:, 0])
+    import xarray as xr
+
+    with xr.open_zarr(tmp_path / "d.zarr") as plain:  # consolidated, no internal arrays
+        assert "done" not in plain.variables and "omega1" in plain
+
+
+@pytest.mark.parametrize(
+    ("design_changes", "grid", "key"),
+    [
+        ({"colour": 1}, {"sigma": [0.2]}, "design.colour"),
+        ({}, {"hub_radius": ["4 parsecs"], "sigma": [0.2]}, "grid.hub_radius"),
+        ({}, {"blade_length": ["6 in"], "sigma": [0.2]}, "grid.blade_length"),
+        ({"blade_length": "-6 in"}, {"sigma": [0.2]}, "design.blade_length"),
+    ],
+)
+def test_bad_design_specs_name_the_key(design_changes, grid, key):
+    design = {"blade_length": "6 in", "path_radius": "0.9685 in", "hub_radius": "4 in",
+              "placement": "tip", "mass_ratio": 0.024, "omega0": "282 rad/s", "order": 3}
+    design.update(design_changes)
+    with pytest.raises(SpecError) as err:
+        parse_spec({"analysis": "modes", "design": design, "grid": grid})
+    assert err.value.field == key
+
+
+def test_range_with_both_num_and_step_is_refused():
+    with pytest.raises(SpecError) as err:
+        parse_spec(_spec(grid={"mass_ratio": [0.01],
+                               "sigma": {"start": 0.3, "stop": 0.4, "num": 20, "step": 3}}))
+    assert err.value.field == "grid.sigma.step"

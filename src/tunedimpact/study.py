@@ -7,7 +7,7 @@ Nothing is lost
 ---------------
 The grid is cut into blocks along its last dimension. Each block is computed as one task,
 written into the Zarr store by the driver process (a single writer), and only *then* marked
-done in the ``_done`` array, whose elements are separate chunk files. A study killed at any
+done in the ``progress/done`` array, whose elements are separate chunk files. A study killed at any
 moment therefore has, on restart, every done block intact and every other block recomputed:
 no point is computed twice and none is lost. The store records the spec's SHA-256; a restart
 against a store made from another spec is refused.
@@ -77,7 +77,9 @@ PARAMETER_FIELDS = (
     "zeta2",
     "impact_law",
 )
-SPEC_KEYS = ("analysis", "parameters", "grid", "sweep", "options", "execution", "title")
+SPEC_KEYS = (
+    "analysis", "parameters", "design", "grid", "sweep", "options", "execution", "title",
+)
 STATUS_OK, STATUS_FAILED = 0, 1
 
 
@@ -138,14 +140,21 @@ def register_analysis(analysis: Analysis) -> Analysis:
 
 
 # -- spec --------------------------------------------------------------------------------
-def _axis(key: str, value: Any) -> np.ndarray:
-    """A grid axis from a list or from {start, stop, num} / {start, stop, step}."""
+def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -> np.ndarray:
+    """A grid axis from a list or from {start, stop, num} / {start, stop, step}.
+
+    ``convert`` maps one entry (e.g. a string with a unit, "4 in") to a float; by default
+    entries must be numbers.
+    """
+    conv = convert or (lambda v: v)
     if isinstance(value, dict):
         unknown = set(value) - {"start", "stop", "num", "step", "log"}
         if unknown:
             raise SpecError(f"{key}.{sorted(unknown)[0]}", value, "one of start, stop, num, step, log")
+        if "num" in value and "step" in value:
+            raise SpecError(f"{key}.step", value["step"], "absent when num is given (one of them)")
         try:
-            start, stop = float(value["start"]), float(value["stop"])
+            start, stop = float(conv(value["start"])), float(conv(value["stop"]))
         except KeyError as exc:
             raise SpecError(f"{key}.{exc.args[0]}", value, "present (start and stop)") from None
         except (TypeError, ValueError):
@@ -168,12 +177,12 @@ def _axis(key: str, value: Any) -> np.ndarray:
             n = int(math.floor((stop - start) / step + 1e-9)) + 1
             return start + step * np.arange(n)
         raise SpecError(key, value, "a list or a table with num or step")
-    if isinstance(value, int | float) and not isinstance(value, bool):
+    if isinstance(value, int | float | str) and not isinstance(value, bool):
         value = [value]
     if not isinstance(value, list) or not value:
         raise SpecError(key, value, "a non-empty list of numbers or {start, stop, num}")
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.asarray([conv(v) for v in value], dtype=float)
     except (TypeError, ValueError):
         raise SpecError(key, value, "a list of numbers") from None
     if arr.ndim != 1 or not np.all(np.isfinite(arr)):
@@ -193,6 +202,7 @@ class StudySpec:
     block: int
     title: str
     source: str  # canonical JSON, hashed to guard resumption
+    design: dict[str, Any] | None = None  # a physical [design] base instead of [parameters]
 
     @property
     def digest(self) -> str:
@@ -209,14 +219,27 @@ class StudySpec:
 
     def parameters_at(self, index: tuple[int, ...]) -> tuple[Parameters, float | None]:
         """Parameters (and σ, if gridded) at a grid index."""
-        kw = dict(self.base)
+        kw = dict(self.base if self.design is None else self.design)
         sigma = None
         for (name, axis), i in zip(self.grid.items(), index, strict=True):
             if name == "sigma":
                 sigma = float(axis[i])
             else:
                 kw[name] = float(axis[i])
+        if self.design is not None:
+            return _make_design(kw).to_parameters(), sigma
         return _make_parameters(kw), sigma
+
+
+def _make_design(kw: dict[str, Any]):
+    from .units import Design
+
+    kw = dict(kw)
+    if "zeta1" in kw or "zeta2" in kw:
+        d = kw.get("damping", (0.0, 0.0))
+        d = (d, d) if isinstance(d, int | float) else tuple(d)
+        kw["damping"] = (kw.pop("zeta1", d[0]), kw.pop("zeta2", d[1]))
+    return Design(**kw)
 
 
 def _make_parameters(kw: dict[str, Any]) -> Parameters:
@@ -270,16 +293,44 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     for k, v in base.items():
         if k not in PARAMETER_FIELDS:
             raise SpecError(f"parameters.{k}", v, f"one of {', '.join(PARAMETER_FIELDS)}")
+    design = data.get("design")
+    grid_fields: tuple[str, ...] = GRID_FIELDS
+    dims_of: dict[str, str] = {}
+    if design is not None:
+        from .units import DESIGN_DIMENSIONS, Design, parse_quantity
+
+        if not isinstance(design, dict):
+            raise SpecError("design", design, "a table of physical quantities")
+        if base:
+            raise SpecError("parameters", base, "absent when a [design] table is given")
+        fields = [f.name for f in dataclasses.fields(Design)]
+        for k, v in design.items():
+            if k not in fields:
+                raise SpecError(f"design.{k}", v, f"one of {', '.join(fields)}")
+        dims_of = dict(DESIGN_DIMENSIONS)
+        grid_fields = tuple(
+            f for f in fields if f not in ("placement", "damping", "impact_law")
+        ) + ("zeta1", "zeta2", "sigma")
     grid_in = data.get("grid", {})
     if not isinstance(grid_in, dict) or not grid_in:
         raise SpecError("grid", grid_in, "a non-empty table of axes")
     grid = {}
     for k, v in grid_in.items():
-        if k not in GRID_FIELDS:
-            raise SpecError(f"grid.{k}", v, f"one of {', '.join(GRID_FIELDS)}")
-        if k in base:
-            raise SpecError(f"grid.{k}", v, "not also fixed in [parameters]")
-        grid[k] = _axis(f"grid.{k}", v)
+        if k not in grid_fields:
+            raise SpecError(f"grid.{k}", v, f"one of {', '.join(grid_fields)}")
+        if k in base or (design is not None and k in design):
+            raise SpecError(f"grid.{k}", v, "not also fixed in [parameters] or [design]")
+        convert = None
+        if k in dims_of:
+            dim = dims_of[k]
+
+            def convert(q, dim=dim, k=k):  # "4 in" -> 0.1016 (SI)
+                try:
+                    return parse_quantity(q, dim, f"grid.{k}")
+                except ParameterError as exc:
+                    raise SpecError(f"grid.{k}", q, exc.allowed) from None
+
+        grid[k] = _axis(f"grid.{k}", v, convert)
     if an.needs_sigma and "sigma" not in grid:
         raise SpecError("grid.sigma", None, f"present for analysis {name!r}")
     if not an.needs_sigma and "sigma" in grid:
@@ -337,29 +388,40 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     if not isinstance(title, str):
         raise SpecError("title", title, "a string")
     # Check the parameters at the grid corners now, so a bad value fails before any work.
-    spec_tmp = StudySpec(name, dict(base), grid, sweep, options, block, title, "")
+    spec_tmp = StudySpec(name, dict(base), grid, sweep, options, block, title, "", design)
     for corner in ({k: 0 for k in grid}, {k: len(v) - 1 for k, v in grid.items()}):
         try:
             spec_tmp.parameters_at(tuple(corner.values()))
         except ParameterError as exc:
-            field = exc.field if exc.field not in grid else f"grid.{exc.field}"
+            if exc.field in grid:
+                field = f"grid.{exc.field}"
+            elif design is not None and exc.field in design:
+                field = f"design.{exc.field}"
+            else:
+                field = exc.field
             raise SpecError(field, exc.value, exc.allowed) from None
+        except TypeError as exc:  # a [design] table missing a required quantity
+            raise SpecError("design", sorted(design or {}), f"a complete design ({exc})") from None
     for axis_name, axis in grid.items():
         for v in axis:
-            kw = dict(base)
+            kw = dict(base if design is None else design)
             if axis_name == "sigma":
                 if v < 0:
                     raise SpecError("grid.sigma", float(v), "finite and >= 0")
                 continue
             kw[axis_name] = float(v)
             try:
-                _make_parameters(kw)
+                if design is None:
+                    _make_parameters(kw)
+                else:
+                    _make_design(kw).to_parameters()
             except ParameterError as exc:
                 raise SpecError(f"grid.{axis_name}", float(v), exc.allowed) from None
     canonical = json.dumps(
         {
             "analysis": name,
             "parameters": base,
+            "design": design,
             "grid": {k: v.tolist() for k, v in grid.items()},
             "sweep": {k: v.tolist() for k, v in sweep.items()},
             "options": options,
@@ -367,7 +429,8 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         },
         sort_keys=True,
     )
-    return StudySpec(name, dict(base), grid, sweep, options, block, title, canonical)
+    return StudySpec(name, dict(base), grid, sweep, options, block, title, canonical,
+                     None if design is None else dict(design))
 
 
 def load_spec(path: str | Path) -> StudySpec:
@@ -436,9 +499,20 @@ def _create_store(spec: StudySpec, path: Path):
     root = zarr.open_group(str(tmp), mode="w")
     dims = spec.dims
     chunks_grid = (1,) * (len(dims) - 1) + (spec.block,)
+    from .units import DESIGN_DIMENSIONS, SI_UNITS
+
     for name, axis in spec.grid.items():
         a = root.create_array(name, shape=axis.shape, dtype="f8", dimension_names=[name])
         a[:] = axis
+        unit = SI_UNITS.get(DESIGN_DIMENSIONS.get(name, ""), "1")
+        a.attrs.update({"long_name": name.replace("_", " "), "units": unit})
+    for name, axis in spec.sweep.items():
+        # Sweep axes that are not output dimensions are kept as coordinates of their own.
+        if name not in {d for dims_, _s, _a in outs.values() for d in dims_}:
+            a = root.create_array(f"sweep_{name}", shape=axis.shape, dtype="f8",
+                                  dimension_names=[f"sweep_{name}"])
+            a[:] = axis
+            a.attrs.update({"long_name": f"swept {name}", "units": "1"})
     extra = an.coords(spec.sweep, spec.options) if an.coords else {}
     for name, axis in extra.items():
         a = root.create_array(name, shape=np.shape(axis), dtype="f8", dimension_names=[name])
@@ -464,8 +538,11 @@ def _create_store(spec: StudySpec, path: Path):
         dimension_names=list(dims),
     )
     nblocks = sum(1 for _ in _blocks(spec))
-    root.create_array("_done", shape=(nblocks,), chunks=(1,), dtype="i1", fill_value=0,
-                      dimension_names=["_block"])
+    # The done-markers live in a subgroup, out of sight of xarray's view of the results.
+    root.create_group("progress").create_array(
+        "done", shape=(nblocks,), chunks=(1,), dtype="i1", fill_value=0,
+        dimension_names=["block"],
+    )
     root.attrs.update({
         "analysis": spec.analysis,
         "title": spec.title,
@@ -473,11 +550,19 @@ def _create_store(spec: StudySpec, path: Path):
         "spec_sha256": spec.digest,
         **{f"parameter_{k}": v for k, v in spec.base.items()},
     })
+    # Array metadata never changes after creation (only chunks are written), so the
+    # consolidated metadata stays valid and plain `xr.open_zarr(store)` opens it quietly.
+    import warnings
+
+    with warnings.catch_warnings():
+        # zarr-python's own consolidated metadata for format 3; xarray reads it.
+        warnings.simplefilter("ignore", category=UserWarning)
+        zarr.consolidate_metadata(str(tmp))
     os.replace(tmp, path)  # the store appears complete or not at all
 
 
 def _done_blocks(root) -> np.ndarray:
-    arr = root["_done"]
+    arr = root["progress/done"]
     done = np.zeros(arr.shape[0], dtype=bool)
     for i in range(arr.shape[0]):
         try:
@@ -491,7 +576,7 @@ def _write_block(root, spec: StudySpec, outer, sl, res: dict[str, np.ndarray], b
     idx = tuple(outer) + (sl,)
     for name, values in res.items():
         root[name][idx] = values
-    root["_done"][bid] = 1
+    root["progress/done"][bid] = 1
 
 
 def run_study(
@@ -573,7 +658,7 @@ def run_study(
 
 
 def open_study(store: str | Path):
-    """Open a study store as an xarray Dataset (loaded into memory; ``_done`` dropped).
+    """Open a study store as an xarray Dataset (loaded into memory).
 
     Parameters
     ----------
@@ -586,8 +671,7 @@ def open_study(store: str | Path):
     """
     import xarray as xr
 
-    ds = xr.open_zarr(str(store), consolidated=False)
-    ds = ds.drop_vars([v for v in ds.variables if str(v).startswith("_")]).load()
+    ds = xr.open_zarr(str(store), consolidated=False).load()
     ds.close()
     return ds
 

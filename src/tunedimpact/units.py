@@ -192,6 +192,11 @@ _DIMENSION = {
     "rattle_angle": "angle",
     "force_amplitude": "force",
 }
+#: Physical dimension of every dimensional :class:`Design` field (the rest are plain numbers).
+DESIGN_DIMENSIONS = _DIMENSION
+#: SI unit in which each dimension is stored.
+SI_UNITS = {"length": "m", "mass": "kg", "angle": "rad", "angular_speed": "rad/s",
+            "force": "N", "torsional_stiffness": "N m/rad"}
 _PLACEMENTS = ("tip",)
 
 
