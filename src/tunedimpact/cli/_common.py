@@ -51,6 +51,7 @@ __all__ = [
     "parameters_from_cli",
     "sigma_from_cli",
     "with_parameter_options",
+    "make_console",
 ]
 
 _PANEL = "Parameters (override the design file)"
@@ -145,6 +146,28 @@ _PARAMETER_OPTIONS: dict[str, Any] = {
     "zeta2": Zeta2Opt,
     "impact_law": ImpactLawOpt,
 }
+
+
+def make_console(*, stderr: bool = False):
+    """A Rich console; when the output is not a terminal (a pipe, a log file) it is 160
+    columns wide, since Rich's 80-column fallback truncates the result tables.
+
+    Parameters
+    ----------
+    stderr : bool
+        Print to standard error (progress and messages) instead of standard output.
+
+    Returns
+    -------
+    rich.console.Console
+    """
+    import sys
+
+    from rich.console import Console
+
+    stream = sys.stderr if stderr else sys.stdout
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    return Console(stderr=stderr, width=None if tty else 160)
 
 
 def with_parameter_options(command):

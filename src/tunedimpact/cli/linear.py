@@ -7,7 +7,6 @@ import math
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from ._app import UserError, app
@@ -15,6 +14,7 @@ from ._common import (
     JsonOpt,
     SpeedOpt,
     inputs_from_cli,
+    make_console,
     sigma_from_cli,
     with_parameter_options,
 )
@@ -96,7 +96,7 @@ def linear_command(
 
 
 def _print_tables(out: dict[str, Any], p, physical: bool, path) -> None:
-    console = Console()
+    console = make_console()
     title = f"μ = {p.mass_ratio:g}, α = {p.alpha:.4g}, δ = {p.delta:.4g}, ñ = {p.tuning:.6g}, n = {p.order:g}"
     if path is not None:
         title = f"{path}: {title}"

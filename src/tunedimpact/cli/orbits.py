@@ -9,12 +9,12 @@ from typing import Annotated
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from ._app import UserError, app
 from ._common import (
     JsonOpt,
+    make_console,
     parameters_from_cli,
     with_parameter_options,
 )
@@ -103,13 +103,13 @@ def orbits_command(
                           "out": str(out) if out else None,
                           "plot": str(plot) if plot else None}, indent=2))
         return
-    console = Console()
+    console = make_console()
     t = Table(title=f"Symmetric orbits (N = {period}, {points} σ points; every "
                     f"{max(1, points // max(1, rows))}th shown)")
     for col in ("σ", "branch", "nστ₀", "x₀", "ẋ₀", "ẏ₀", "peak |x|", "physical", "stable",
                 "max|μ|"):
-        t.add_column(col, justify="right")
-    fmt = lambda v, f=".5g": "—" if v is None else format(v, f)
+        t.add_column(col, justify="right", no_wrap=True)
+    fmt = lambda v, f=".4g": "—" if v is None else format(v, f)
     for r in orbit_rows:
         t.add_row(f"{r['sigma']:.5f}", str(r["branch"]), fmt(r["phase"], ".4f"), fmt(r["x0"]),
                   fmt(r["xdot0"]), fmt(r["ydot0"]), fmt(r["peak_x"]),
