@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ._labels import cf_variable
 from .model import ParameterError, Parameters, check_range, check_sigma, damping_matrix, mass_matrix
 
 __all__ = [
@@ -126,14 +127,6 @@ def _coefficients(p: Parameters, n: float) -> tuple[float, float, float]:
     return big_a, big_b, big_p
 
 
-def _attrs(p: Parameters, **extra: Any) -> dict[str, Any]:
-    out: dict[str, Any] = dict(p.to_attrs())
-    out.update(extra)
-    return out
-
-
-def _da(values: Any, dims: tuple[str, ...], long_name: str, units: str = "1") -> tuple:
-    return (dims, np.asarray(values), {"long_name": long_name, "units": units})
 
 
 # -- natural frequencies and modes -------------------------------------------------------
@@ -233,17 +226,17 @@ def frequency_curves(p: Parameters, sigma: Any) -> xr.Dataset:
     dims = ("sigma",)
     return xr.Dataset(
         {
-            "omega1": _da(w1, dims, "in-phase natural frequency ω₁"),
-            "omega2": _da(w2, dims, "out-of-phase natural frequency ω₂"),
-            "omega11": _da(w11, dims, "blade frequency, absorber locked ω₁₁"),
-            "omega22": _da(w22, dims, "absorber frequency, blade locked ω₂₂"),
-            "r1": _da(r1, dims, "modal ratio (x/y)₁ of the in-phase mode"),
-            "r2": _da(r2, dims, "modal ratio (x/y)₂ of the out-of-phase mode"),
-            "r11": _da(r11, dims, "modal ratio x/y of the ω₁₁ mode as μ → 0"),
-            "r22": _da(np.zeros_like(sig), dims, "modal ratio x/y of the ω₂₂ mode (blade locked)"),
+            "omega1": cf_variable(w1, dims, "in-phase natural frequency ω₁"),
+            "omega2": cf_variable(w2, dims, "out-of-phase natural frequency ω₂"),
+            "omega11": cf_variable(w11, dims, "blade frequency, absorber locked ω₁₁"),
+            "omega22": cf_variable(w22, dims, "absorber frequency, blade locked ω₂₂"),
+            "r1": cf_variable(r1, dims, "modal ratio (x/y)₁ of the in-phase mode"),
+            "r2": cf_variable(r2, dims, "modal ratio (x/y)₂ of the out-of-phase mode"),
+            "r11": cf_variable(r11, dims, "modal ratio x/y of the ω₁₁ mode as μ → 0"),
+            "r22": cf_variable(np.zeros_like(sig), dims, "modal ratio x/y of the ω₂₂ mode (blade locked)"),
         },
-        coords={"sigma": _da(sig, dims, "rotor speed σ = Ω/ω₀")},
-        attrs=_attrs(p, title="Natural frequencies and modal ratios"),
+        coords={"sigma": cf_variable(sig, dims, "rotor speed σ = Ω/ω₀")},
+        attrs=p.to_attrs(title="Natural frequencies and modal ratios"),
     )
 
 
@@ -278,18 +271,18 @@ def campbell(p: Parameters, sigma: Any, orders: Any = (1, 2, 3, 4)) -> xr.Datase
             res[i] = roots[0]
     return xr.Dataset(
         {
-            "omega1": _da(w1, ("sigma",), "in-phase natural frequency ω₁"),
-            "omega2": _da(w2, ("sigma",), "out-of-phase natural frequency ω₂"),
-            "omega11": _da(w11, ("sigma",), "blade frequency, absorber locked ω₁₁"),
-            "excitation": _da(ords[:, None] * sig[None, :], ("order", "sigma"), "order line nσ"),
-            "resonance_sigma": _da(res, ("order",), "resonance speed σ_r"),
-            "resonance_omega": _da(ords * res, ("order",), "resonance frequency ω_r = nσ_r"),
+            "omega1": cf_variable(w1, ("sigma",), "in-phase natural frequency ω₁"),
+            "omega2": cf_variable(w2, ("sigma",), "out-of-phase natural frequency ω₂"),
+            "omega11": cf_variable(w11, ("sigma",), "blade frequency, absorber locked ω₁₁"),
+            "excitation": cf_variable(ords[:, None] * sig[None, :], ("order", "sigma"), "order line nσ"),
+            "resonance_sigma": cf_variable(res, ("order",), "resonance speed σ_r"),
+            "resonance_omega": cf_variable(ords * res, ("order",), "resonance frequency ω_r = nσ_r"),
         },
         coords={
-            "sigma": _da(sig, ("sigma",), "rotor speed σ = Ω/ω₀"),
-            "order": _da(ords, ("order",), "engine order n"),
+            "sigma": cf_variable(sig, ("sigma",), "rotor speed σ = Ω/ω₀"),
+            "order": cf_variable(ords, ("order",), "engine order n"),
         },
-        attrs=_attrs(p, title="Campbell diagram"),
+        attrs=p.to_attrs(title="Campbell diagram"),
     )
 
 
@@ -436,12 +429,12 @@ def resonance_vs_tuning(p: Parameters, tuning: Any, *, order: Any = None) -> xr.
     dims = ("tuning",)
     return xr.Dataset(
         {
-            "sigma_r": _da(sig, dims, "resonance speed σ_r"),
-            "omega_r": _da(n * sig, dims, "resonance frequency ω_r = nσ_r"),
-            "branch": _da(branch, dims, "resonant mode (1 in-phase, 2 out-of-phase, 0 none)"),
+            "sigma_r": cf_variable(sig, dims, "resonance speed σ_r"),
+            "omega_r": cf_variable(n * sig, dims, "resonance frequency ω_r = nσ_r"),
+            "branch": cf_variable(branch, dims, "resonant mode (1 in-phase, 2 out-of-phase, 0 none)"),
         },
-        coords={"tuning": _da(nt, dims, "absorber tuning order ñ")},
-        attrs=_attrs(p, title="Resonance versus tuning", excitation_order=n),
+        coords={"tuning": cf_variable(nt, dims, "absorber tuning order ñ")},
+        attrs=p.to_attrs(title="Resonance versus tuning", excitation_order=n),
     )
 
 
@@ -706,18 +699,18 @@ def linear_response(p: Parameters, sigma: Any, *, locked_zeta: float | None = No
     z = p.damping[0] if locked_zeta is None else float(locked_zeta)
     return xr.Dataset(
         {
-            "X": _da(x, dims, "blade amplitude X (undamped)", "psi0"),
-            "Y": _da(y, dims, "absorber amplitude Y (undamped)", "psi0"),
-            "X_abs": _da(np.abs(xc), dims, "blade amplitude |X|", "psi0"),
-            "X_phase": _da(np.angle(xc), dims, "blade phase arg X", "rad"),
-            "Y_abs": _da(np.abs(yc), dims, "absorber amplitude |Y|", "psi0"),
-            "Y_phase": _da(np.angle(yc), dims, "absorber phase arg Y", "rad"),
-            "f_cr": _da(critical_force(p, sig), dims, "critical force f_cr (undamped)"),
-            "f_cr_damped": _da(
+            "X": cf_variable(x, dims, "blade amplitude X (undamped)", "psi0"),
+            "Y": cf_variable(y, dims, "absorber amplitude Y (undamped)", "psi0"),
+            "X_abs": cf_variable(np.abs(xc), dims, "blade amplitude |X|", "psi0"),
+            "X_phase": cf_variable(np.angle(xc), dims, "blade phase arg X", "rad"),
+            "Y_abs": cf_variable(np.abs(yc), dims, "absorber amplitude |Y|", "psi0"),
+            "Y_phase": cf_variable(np.angle(yc), dims, "absorber phase arg Y", "rad"),
+            "f_cr": cf_variable(critical_force(p, sig), dims, "critical force f_cr (undamped)"),
+            "f_cr_damped": cf_variable(
                 critical_force(p, sig, damped=True), dims, "critical force f_cr (damped)"
             ),
-            "X_locked_abs": _da(np.abs(ref), dims, "blade amplitude, absorber locked", "psi0"),
+            "X_locked_abs": cf_variable(np.abs(ref), dims, "blade amplitude, absorber locked", "psi0"),
         },
-        coords={"sigma": _da(sig, dims, "rotor speed σ = Ω/ω₀")},
-        attrs=_attrs(p, title="Linear steady-state response", locked_zeta=z),
+        coords={"sigma": cf_variable(sig, dims, "rotor speed σ = Ω/ω₀")},
+        attrs=p.to_attrs(title="Linear steady-state response", locked_zeta=z),
     )

@@ -283,8 +283,18 @@ class Parameters:
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    def to_attrs(self) -> dict[str, float | str]:
-        """Flat, netCDF-safe attributes (str and float only) describing these parameters."""
+    def to_attrs(self, **extra: float | str) -> dict[str, float | str]:
+        """Flat, netCDF-safe attributes (str and float only) describing these parameters.
+
+        Parameters
+        ----------
+        **extra
+            More attributes to include (e.g. ``title``, ``sigma``).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "mass_ratio": self.mass_ratio,
             "alpha": self.alpha,
@@ -297,7 +307,18 @@ class Parameters:
             "zeta1": self.damping[0],
             "zeta2": self.damping[1],
             "impact_law": self.impact_law,
-        }
+        } | extra
+
+    def require_impacting(self) -> Parameters:
+        """Return self, or raise if μ = 0 (no absorber: nothing can impact).
+
+        Returns
+        -------
+        Parameters
+        """
+        if self.mass_ratio <= 0.0:
+            raise ParameterError("mass_ratio", self.mass_ratio, "> 0 for impact dynamics")
+        return self
 
     @classmethod
     def from_attrs(cls, attrs: dict[str, Any]) -> Parameters:

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ._labels import cf_variable
 from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
 from .flight import FlightModel, LinearSystem
 from .model import (
@@ -112,10 +113,6 @@ def _check_period(period: Any) -> int:
         )
     return n
 
-
-def _check_impacting(p: Parameters) -> None:
-    if p.mass_ratio <= 0.0:
-        raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for impact dynamics")
 
 
 # ---------------------------------------------------------------------------------------
@@ -499,7 +496,7 @@ def symmetric_orbits(
     >>> bool(orbits[0].physical and orbits[0].stable)
     True
     """
-    _check_impacting(params)
+    params.require_impacting()
     n = _check_period(period)
     f = params.force if force is None else check_range("force", force, 0.0)
     scalar = np.ndim(sigma) == 0
@@ -563,9 +560,6 @@ def _matching_system(b: _Batch, k: int) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------------------
 # response curves
 # ---------------------------------------------------------------------------------------
-def _da(values, dims, long_name, units="1"):
-    return (dims, np.asarray(values), {"long_name": long_name, "units": units})
-
 
 def response_curve(
     params: Parameters,
@@ -605,7 +599,7 @@ def response_curve(
     """
     from . import linear
 
-    _check_impacting(params)
+    params.require_impacting()
     sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
     if sig.ndim != 1:
         raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
@@ -642,31 +636,31 @@ def response_curve(
     data: dict[str, Any] = {}
     for key, (ln, un) in names.items():
         if key in cat:
-            data["ydot_minus" if key == "v" else key] = _da(cat[key], dims, ln, un)
+            data["ydot_minus" if key == "v" else key] = cf_variable(cat[key], dims, ln, un)
     for key, ln in (("exists", "root of the matching conditions exists"),
                     ("sign_ok", "ẏ⁻ < 0 (arrives at the stop from inside)"),
                     ("physical", "non-penetrating (Eq. 16) and sign conditions"),
                     ("stable", "all Floquet multipliers inside the unit circle")):
         if key in cat:
-            data[key] = _da(cat[key].astype(np.int8), dims, ln)
+            data[key] = cf_variable(cat[key].astype(np.int8), dims, ln)
     if stability:
-        data["multiplier_real"] = _da(cat["mult"].real, dims + ("multiplier",),
+        data["multiplier_real"] = cf_variable(cat["mult"].real, dims + ("multiplier",),
                                       "Floquet multipliers (real part), largest first")
-        data["multiplier_imag"] = _da(cat["mult"].imag, dims + ("multiplier",),
+        data["multiplier_imag"] = cf_variable(cat["mult"].imag, dims + ("multiplier",),
                                       "Floquet multipliers (imaginary part)")
     # Linear references: proportional to f, computed once at f = 1.
     xc, yc = linear.complex_amplitudes(params, sig, force=1.0)
     xa, ya = np.abs(xc), np.abs(yc)
     ref = np.abs(linear.locked_response(params.replace(force=1.0), sig))
-    data["X_linear"] = _da(np.outer(xa, fs), ("sigma", "force"),
+    data["X_linear"] = cf_variable(np.outer(xa, fs), ("sigma", "force"),
                            "non-impacting blade amplitude |X|", "psi0")
-    data["Y_linear"] = _da(np.outer(ya, fs), ("sigma", "force"),
+    data["Y_linear"] = cf_variable(np.outer(ya, fs), ("sigma", "force"),
                            "non-impacting absorber amplitude |Y|", "psi0")
-    data["impacts_required"] = _da((np.outer(ya, fs) > 1.0).astype(np.int8), ("sigma", "force"),
+    data["impacts_required"] = cf_variable((np.outer(ya, fs) > 1.0).astype(np.int8), ("sigma", "force"),
                                    "|Y| > 1: the linear response would hit the stops")
     with np.errstate(divide="ignore"):
-        data["f_cr"] = _da(1.0 / ya, ("sigma",), "impact threshold f_cr = f/|Y|")
-    data["X_locked"] = _da(np.outer(ref, fs), ("sigma", "force"),
+        data["f_cr"] = cf_variable(1.0 / ya, ("sigma",), "impact threshold f_cr = f/|Y|")
+    data["X_locked"] = cf_variable(np.outer(ref, fs), ("sigma", "force"),
                            "blade amplitude with the absorber locked |X_ref|", "psi0")
     br_period = np.repeat(periods, 2)
     br_root = np.tile([0, 1], len(periods))
@@ -1069,7 +1063,7 @@ def periodic_orbit(
     ParameterError
         If Newton does not converge (the message gives the residual reached).
     """
-    _check_impacting(params)
+    params.require_impacting()
     s = float(check_sigma(sigma, positive=True))
     times, states, stops, periods = _impact_data(guess)
     if states.shape != (len(times), 4) or len(stops) != len(times) or len(times) < 1:

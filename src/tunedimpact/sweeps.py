@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ._labels import cf_variable
 from .model import ParameterError, Parameters, check_range, check_sigma
 
 __all__ = [
@@ -111,9 +112,7 @@ def _check_int(name: str, value: Any, lo: int) -> int:
 def _check_impacting(p: Any) -> Parameters:
     if not isinstance(p, Parameters):
         raise ParameterError("params", type(p).__name__, "a Parameters")
-    if p.mass_ratio <= 0.0:
-        raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for impact dynamics")
-    return p
+    return p.require_impacting()
 
 
 # ---------------------------------------------------------------------------------------
@@ -289,9 +288,6 @@ def _run_tasks(tasks: list[tuple[Callable, tuple]], executor, progress) -> list:
     return out
 
 
-def _da(values, dims, long_name, units="1"):
-    return (dims, np.asarray(values), {"long_name": long_name, "units": units})
-
 
 def _case_coords(cases: list[Parameters]) -> dict:
     fields = ("mass_ratio", "restitution", "tuning", "alpha", "delta", "order")
@@ -437,8 +433,8 @@ def peak_response(
 
     fdim = ("case", "force")
     ds_vars: dict[str, Any] = {
-        "x_max_locked": _da(lk, fdim, f"peak |x| with the absorber locked (ζ = {zeta:g})", "psi0"),
-        "sigma_locked": _da(lks, fdim, "σ of the locked peak"),
+        "x_max_locked": cf_variable(lk, fdim, f"peak |x| with the absorber locked (ζ = {zeta:g})", "psi0"),
+        "sigma_locked": cf_variable(lks, fdim, "σ of the locked peak"),
     }
     coords: dict[str, Any] = {
         "force": ("force", fs, {"long_name": "force amplitude f", "units": "1"}),
@@ -451,10 +447,10 @@ def peak_response(
             "linear": "peak |x| of the non-impacting response where f <= f_cr",
         }
         for key, ln in names.items():
-            ds_vars[f"x_max_{key}"] = _da(np.stack(data[key]), fdim, ln, "psi0")
-            ds_vars[f"sigma_{key}"] = _da(np.stack(data[f"sigma_{key}"]), fdim,
+            ds_vars[f"x_max_{key}"] = cf_variable(np.stack(data[key]), fdim, ln, "psi0")
+            ds_vars[f"sigma_{key}"] = cf_variable(np.stack(data[f"sigma_{key}"]), fdim,
                                           f"σ where x_max_{key} is reached")
-        ds_vars["impact_fraction"] = _da(np.stack(data["n_required"]) / sig.size, fdim,
+        ds_vars["impact_fraction"] = cf_variable(np.stack(data["n_required"]) / sig.size, fdim,
                                          "share of the σ grid with f > f_cr (impacts required)")
     else:
         peak = np.stack(data["peak"])  # (C, F, 2, S)
@@ -462,15 +458,15 @@ def peak_response(
         flat = peak.reshape(peak.shape[0], peak.shape[1], -1)
         k = np.argmax(flat, axis=-1) % sig.size
         sdims = ("case", "force", "sweep", "sigma")
-        ds_vars["x_max_simulated"] = _da(best, fdim, "simulated peak |x| (max of up and down "
+        ds_vars["x_max_simulated"] = cf_variable(best, fdim, "simulated peak |x| (max of up and down "
                                          "sweeps)", "psi0")
-        ds_vars["sigma_simulated"] = _da(sig[k], fdim, "σ of the simulated peak")
-        ds_vars["x_settled"] = _da(peak, sdims, "peak |x| of the settled motion", "psi0")
-        ds_vars["impacts"] = _da(np.stack(data["impacts"]), sdims,
+        ds_vars["sigma_simulated"] = cf_variable(sig[k], fdim, "σ of the simulated peak")
+        ds_vars["x_settled"] = cf_variable(peak, sdims, "peak |x| of the settled motion", "psi0")
+        ds_vars["impacts"] = cf_variable(np.stack(data["impacts"]), sdims,
                                  "impacts simulated at this σ (transient + record)")
-        ds_vars["sticking"] = _da(np.stack(data["sticks"]), sdims,
+        ds_vars["sticking"] = cf_variable(np.stack(data["sticks"]), sdims,
                                   "sticking in the recorded window (0/1)")
-        ds_vars["run_status"] = _da(np.stack(data["ok"]), sdims,
+        ds_vars["run_status"] = cf_variable(np.stack(data["ok"]), sdims,
                                     "worst tunedimpact.simulate.Status code of the two runs "
                                     "(0 t_end, 1 max_impacts, 2 max_steps, 3 stagnated)")
         coords["sigma"] = ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"})
@@ -704,19 +700,19 @@ def bifurcation_diagram(
                           - np.nanmin(np.where(np.isnan(st["x"]), np.inf, st["x"]), axis=-1),
                           np.nan)
     data = {
-        "x": _da(st["x"], pts, "blade angle x at impacts at y = +1", "psi0"),
-        "xdot": _da(st["xdot"], pts, "blade velocity ẋ just after the impact", "psi0 omega0"),
-        "ydot": _da(st["ydot"], pts, "absorber velocity ẏ just after the impact",
+        "x": cf_variable(st["x"], pts, "blade angle x at impacts at y = +1", "psi0"),
+        "xdot": cf_variable(st["xdot"], pts, "blade velocity ẋ just after the impact", "psi0 omega0"),
+        "ydot": cf_variable(st["ydot"], pts, "absorber velocity ẏ just after the impact",
                     "psi0 omega0"),
-        "phase": _da(st["phase"], pts, "forcing phase nστ mod 2π at the impact", "rad"),
-        "n_points": _da(st["n_points"], per, "Poincaré points recorded"),
-        "chatter": _da(st["chatter"], per, "chatter: >= 3 consecutive impacts on one stop"),
-        "sticking": _da(st["sticking"], per, "absorber held at a stop in the window"),
-        "lyapunov": _da(st["lyapunov"], per, "largest Lyapunov exponent of the impact map",
+        "phase": cf_variable(st["phase"], pts, "forcing phase nστ mod 2π at the impact", "rad"),
+        "n_points": cf_variable(st["n_points"], per, "Poincaré points recorded"),
+        "chatter": cf_variable(st["chatter"], per, "chatter: >= 3 consecutive impacts on one stop"),
+        "sticking": cf_variable(st["sticking"], per, "absorber held at a stop in the window"),
+        "lyapunov": cf_variable(st["lyapunov"], per, "largest Lyapunov exponent of the impact map",
                         "1/T"),
-        "x_spread": _da(spread, per, "max - min of the Poincaré x", "psi0"),
-        "peak_x": _da(st["peak_x"], per, "peak |x| of the recorded motion", "psi0"),
-        "impacts": _da(st["impacts"], per, "impacts simulated at this σ"),
+        "x_spread": cf_variable(spread, per, "max - min of the Poincaré x", "psi0"),
+        "peak_x": cf_variable(st["peak_x"], per, "peak |x| of the recorded motion", "psi0"),
+        "impacts": cf_variable(st["impacts"], per, "impacts simulated at this σ"),
     }
     coords = {
         "sweep": ("sweep", np.array(dirs), {"long_name": "sweep direction"}),

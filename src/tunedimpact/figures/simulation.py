@@ -36,11 +36,6 @@ _SAMPLES_PER_PERIOD = 200
 _D = "1"  # dimensionless units
 
 
-def _attrs(p: Parameters, **extra) -> dict:
-    a = dict(p.to_attrs())
-    a.update(extra)
-    return a
-
 
 def _window(ss, periods: float) -> tuple[np.ndarray, np.ndarray]:
     sim = ss.simulation
@@ -73,7 +68,7 @@ def compute_fig7(quick: bool = False) -> xr.Dataset:
     ds = xr.Dataset(
         {k: ("time", s[:, i], {"long_name": ln, "units": _D}) for i, (k, ln) in enumerate(names)},
         coords={"time": ("time", t, {"long_name": "time τ", "units": _D})},
-        attrs=_attrs(_FIG7, sigma=0.17, steady_state=ss.kind,
+        attrs=_FIG7.to_attrs(sigma=0.17, steady_state=ss.kind,
                      period_impacts=ss.period_impacts, period_forcing=ss.period_forcing),
     )
     return ds
@@ -172,7 +167,7 @@ def compute_fig9(quick: bool = False) -> xr.Dataset:
         },
         coords={"sigma": ("sigma", np.array(FIG9_SIGMAS),
                           {"long_name": "rotor speed σ", "units": _D})},
-        attrs=_attrs(_FIG9, window_periods=periods),
+        attrs=_FIG9.to_attrs(window_periods=periods),
     )
     return ds
 
@@ -247,7 +242,7 @@ def compute_fig10(quick: bool = False) -> xr.Dataset:
                    {"long_name": "forcing phase τ₀ mod 2π/ω", "units": _D}),
         },
         coords={"time": ("time", t, {"long_name": "time τ", "units": _D})},
-        attrs=_attrs(_FIG9, sigma=sigma, steady_state=ss.kind,
+        attrs=_FIG9.to_attrs(sigma=sigma, steady_state=ss.kind,
                      transient_impacts=2000 if quick else 12000,
                      recorded_impacts=sim.n_impacts, forcing_period=period),
     )
