@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from tunedimpact import Parameters, energy, mass_matrix, stiffness_matrix
-from tunedimpact.flight import LinearSystem
+from tunedimpact.flight import FlightModel, LinearSystem, first_crossing
 from tunedimpact.model import ParameterError
 from tunedimpact.simulate import (
     HybridModel,
@@ -546,3 +546,39 @@ def test_sigma_rules():
         simulate(LinearSystem.impact_oscillator(2.0, 0.8, 0.0), 0.3, [0, 0])
     with pytest.raises(TypeError):
         simulate(FIG9, 0.3, None, unknown_option=1)
+
+
+# A chatter sequence of the chaotic window (σ ≈ 0.3422, the state carried by a σ-sweep)
+# whose last rebounds, ~1e-6, hop below the round-off floor of the gap (modal amplitudes
+# ~180 cancel to |y| ≤ 1). The search used to place the hop's return a hair *before* its
+# start (Newton step with a round-off-negative gap over a 1e-6 speed) and the run cycled
+# zero-impulse "impacts" at one instant until it ended STAGNATED.
+_SUBRES_SIGMA = 0.34225000000000005
+_SUBRES_T = 2159.17006868576
+_SUBRES_STATE = [-4.659928639372415, -1.0, 8.000861484572463, 1.078926925401902e-06]
+
+
+def test_sub_resolution_chatter_sticks_instead_of_stagnating():
+    p = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
+                   restitution=0.8, force=0.005)
+    run = simulate(p, _SUBRES_SIGMA, _SUBRES_STATE, t0=_SUBRES_T, max_impacts=2000)
+    assert run.status == Status.MAX_IMPACTS
+    assert run.t_final >= run.t0
+    assert np.all(np.diff(run.impact_time) > 0)
+    assert run.sticking_intervals.shape[0] > 0
+    # The first held interval starts within the unresolvable hop (~1e-7 after t0).
+    assert run.sticking_intervals[0, 0] - _SUBRES_T < 1e-6
+    run.trajectory(np.linspace(run.t0, run.t_final, 50))
+
+
+def test_first_crossing_never_returns_before_its_start():
+    p = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
+                   restitution=0.8, force=0.005)
+    fm = FlightModel.build(LinearSystem.from_parameters(p, _SUBRES_SIGMA))
+    t0 = _SUBRES_T - 4 * 64 * 2 * np.pi / fm.omega  # the kernel's local time
+    d, pc, c = fm.gap_coefficients([0, 1, 0, 0], t0, _SUBRES_STATE)
+    up = fm.lam.imag > 0  # one eigenvalue per conjugate pair, as the simulator passes them
+    res = first_crossing(2 * d[up], fm.lam[up], pc, fm.omega, c, t0, t0 + 100.0, -1.0, 1.0,
+                         depart=-1)
+    assert res.code == -1
+    assert res.time >= t0

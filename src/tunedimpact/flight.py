@@ -32,7 +32,10 @@ To find the first τ > τ₀ where q leaves (lo, hi) we step forward from a poin
 gap g = hi − q (or q − lo) is positive. Taylor's theorem with the bound B₂ gives
 g(t+h) ≥ g + g'h − B₂h²/2, which stays ≥ 0 for h ≤ h* = (g' + √(g'² + 2B₂g))/B₂. So the
 step h* can never jump over a crossing, however close two crossings are and however near to
-grazing the trajectory passes. Approaching a transversal crossing the steps behave like
+grazing the trajectory passes. Away from the stops a longer step is taken where it can be proven safe: the order-8 Taylor
+enclosure q(t+s) ∈ P₇(s) ± B₈s⁸/8! is checked on [t, t+h] through its Bernstein
+coefficients (all strictly inside (lo, hi) ⇒ no crossing in [t, t+h]); a step is the
+larger of the certified ones. Approaching a transversal crossing the steps behave like
 Newton's method from the safe side (quadratic convergence); once the gap is below a
 round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
 graze costs O(log(1/g_min)) steps, and every flight has a hard step limit, so the search
@@ -537,6 +540,95 @@ def _cubic_safe_step(g, g1, g2, b3):
     return a
 
 
+# Order M of the Taylor enclosure used by the Bernstein step, and the degree-M Bernstein
+# conversion W[i, k] = C(i, k)/C(M, k): b_i = Σ_{k≤i} W[i, k] a_k for P(s) = Σ a_k (s/h)^k.
+_ORDER = 8  # the crossing kernel's derivative sums are unrolled for M = 8
+
+
+def _bernstein_matrix(m):
+    w = np.zeros((m + 1, m + 1))
+    for i in range(m + 1):
+        for k in range(i + 1):
+            w[i, k] = math.comb(i, k) / math.comb(m, k)
+    return w
+
+
+_BERN = _bernstein_matrix(_ORDER)
+_INV_FACT = np.array([1.0 / math.factorial(k) for k in range(_ORDER + 1)])
+
+
+@nb.njit(cache=True, inline="always")
+def _bernstein_ok(der, bm, c, lo, hi, margin, h, a):
+    """True if lo < q < hi is proven on [t, t+h] from q⁽ᵏ⁾(t) = der[k] (k < M), |q⁽ᴹ⁾| ≤ bm.
+
+    q(t+s) ∈ P(s) ± bm s^M/M! with P the Taylor polynomial (plus the constant c). The
+    Bernstein coefficients of P on [0, h] (degree M) enclose its range there; the remainder
+    r·(s/h)^M, r = bm h^M/M!, only changes the last one. ``margin`` absorbs round-off.
+    """
+    mm = _ORDER
+    hk = 1.0
+    scale = abs(c)
+    for k in range(mm):
+        a[k] = der[k] * hk * _INV_FACT[k]
+        scale += abs(a[k])
+        hk *= h
+    a[0] += c
+    r = bm * hk * _INV_FACT[mm]
+    tol = margin + 4e-16 * scale
+    for i in range(mm + 1):
+        b = 0.0
+        for k in range(min(i + 1, mm)):
+            b += _BERN[i, k] * a[k]
+        rr = r if i == mm else 0.0
+        if not (b - rr - lo > tol and hi - b - rr > tol):
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def _bernstein_step(der, bm, c, gmin, lo, hi, margin, hcap, hfloor, work):
+    """A step longer than ``hfloor`` certified by :func:`_bernstein_ok`, or 0.
+
+    First try: about the step whose remainder alone uses the whole gap, (M!·gmin/B_M)^{1/M};
+    then shrink geometrically (a few tries) while still longer than ``hfloor``.
+    """
+    if bm > 0.0:
+        x = gmin / (bm * _INV_FACT[_ORDER])
+        if _ORDER == 8:
+            h = 0.9 * math.sqrt(math.sqrt(math.sqrt(x)))
+        else:
+            h = 0.9 * x ** (1.0 / _ORDER)
+    else:
+        h = hcap
+    if h > hcap:
+        h = hcap
+    for _ in range(4):
+        if h <= hfloor:
+            return 0.0
+        if _bernstein_ok(der, bm, c, lo, hi, margin, h, work):
+            return h
+        h *= 0.6
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _newton(g, rate, gtol, b2):
+    """Final Newton step g/rate onto a stop, never backwards and never beyond the span in
+    which the gap is below its round-off floor anyway.
+
+    Everything before the current point is certified gap-positive, so a round-off-negative
+    gap must not move the crossing back (divided by a slow approach speed it would, by far:
+    a run then found the "next" impact before the previous one); a near-zero approach
+    speed must not throw it far ahead either.
+    """
+    if g <= 0.0:
+        return 0.0
+    h = g / rate
+    if b2 > 0.0:
+        h = min(h, math.sqrt(2.0 * gtol / b2))
+    return h
+
+
 @nb.njit(cache=True)
 def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_steps):
     """First τ in (t0, tmax] where q(τ) reaches ``lo`` or ``hi``.
@@ -639,39 +731,72 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
     grow = 0.0
     for k in range(kk):
         grow = max(grow, lam[k].real)
+    der = np.empty(_ORDER)
+    work = np.empty(_ORDER)
     while steps < max_steps:
         steps += 1
-        # One exponential per term gives q, q', the bound B2 on |q''| for all later τ
-        # (|d e^{λ(τ−τ₀)}| only decays) and the magnitudes for the round-off floor.
+        # One exponential per term gives the derivatives q, q', …, q^(M−1) at t, the bounds
+        # B₂, B₃, B_M on |q⁽²⁾|, |q⁽³⁾|, |q⁽ᴹ⁾| for all later τ (|d e^{λ(τ−τ₀)}| only
+        # decays) and the magnitudes for the round-off floor.
         dt = t - t0
-        q = c
-        q1 = 0.0
+        # (M = 8, unrolled: the sums stay in registers.)
+        e0 = e1 = e2 = e3 = e4 = e5 = e6 = e7 = 0.0
         mag = abs(c)
         m1 = 0.0
         b2 = 0.0
         b3 = 0.0
-        q2 = 0.0
+        bm = 0.0
         for k in range(kk):
-            z = d[k] * np.exp(lam[k] * dt)
+            lk = lam[k]
+            z = d[k] * np.exp(lk * dt)
             za = abs(z)
-            lz = lam[k] * z
-            la = abs(lam[k])
-            q += z.real
-            q1 += lz.real
-            q2 += (lam[k] * lz).real
+            la = abs(lk)
+            e0 += z.real
+            z *= lk
+            e1 += z.real
+            z *= lk
+            e2 += z.real
+            z *= lk
+            e3 += z.real
+            z *= lk
+            e4 += z.real
+            z *= lk
+            e5 += z.real
+            z *= lk
+            e6 += z.real
+            z *= lk
+            e7 += z.real
+            la2 = la * la
+            la4 = la2 * la2
             mag += za
             m1 += la * za
-            b2 += la * la * za
-            b3 += la * la * la * za
+            b2 += la2 * za
+            b3 += la2 * la * za
+            bm += la4 * la4 * za
         if grow > 0.0:
             # Round-off-positive Re λ: allow for the growth up to tmax.
             gf = math.exp(grow * (tmax - t))
             b2 *= gf
             b3 *= gf
+            bm *= gf
         zp = p * np.exp(1j * omega * t)
-        q += zp.real
-        q1 += (1j * omega * zp).real
-        q2 -= omega * omega * zp.real
+        # Derivatives of Re(zp e^{iω s}) at s = 0: ±Re/Im of zp times ω^m.
+        xr = zp.real
+        xi = zp.imag
+        w2 = omega * omega
+        w4 = w2 * w2
+        der[0] = e0 + xr
+        der[1] = e1 - omega * xi
+        der[2] = e2 - w2 * xr
+        der[3] = e3 + w2 * omega * xi
+        der[4] = e4 + w4 * xr
+        der[5] = e5 - w4 * omega * xi
+        der[6] = e6 - w4 * w2 * xr
+        der[7] = e7 + w4 * w2 * omega * xi
+        bm += pabs * w4 * w4
+        q = der[0] + c
+        q1 = der[1]
+        q2 = der[2]
         mag += pabs
         m1 += pabs * omega
         b2 += pabs * omega * omega
@@ -686,27 +811,36 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
         g_lo = q - lo
         if has_hi:
             if g_hi <= gtol:
-                if -q1 < 0.0:
-                    t += g_hi / q1  # one Newton step onto the stop
+                if q1 > 0.0:
+                    t += _newton(g_hi, q1, gtol, b2)  # one Newton step onto the stop
                 return t, EXIT_UPPER, steps
             h_hi = _safe_step(g_hi, -q1, b2)
         if has_lo:
             if g_lo <= gtol:
                 if q1 < 0.0:
-                    t += g_lo / (-q1)
+                    t += _newton(g_lo, -q1, gtol, b2)
                 return t, EXIT_LOWER, steps
             h_lo = _safe_step(g_lo, q1, b2)
-        # The cubic bound (≈ 100 ns) only where it can lengthen the binding step: first on
-        # the side with the shorter quadratic step, on the other only if that one then binds.
-        if h_hi <= h_lo:
-            h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
-            if has_lo and h_lo < h_hi:
-                h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
-        else:
-            h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
-            if has_hi and h_hi < h_lo:
-                h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
         h = min(h_hi, h_lo)
+        # The order-M Taylor enclosure q ∈ P_{M−1} ± B_M s^M/M!, certified on [t, t+H] by
+        # its Bernstein coefficients: away from the stops it steps much further than the
+        # quadratic/cubic bounds (a near graze costs a few steps instead of a dozen).
+        hb = _bernstein_step(der, bm, c, min(g_hi, g_lo), lo, hi, gtol, tmax - t, h, work)
+        if hb > h:
+            h = hb
+        else:
+            # The cubic bound (≈ 100 ns) only where it can lengthen the binding step: first
+            # on the side with the shorter quadratic step, on the other only if that one
+            # then binds.
+            if h_hi <= h_lo:
+                h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
+                if has_lo and h_lo < h_hi:
+                    h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
+            else:
+                h_lo = max(h_lo, _cubic_safe_step(g_lo, q1, q2, b3))
+                if has_hi and h_hi < h_lo:
+                    h_hi = max(h_hi, _cubic_safe_step(g_hi, -q1, -q2, b3))
+            h = min(h_hi, h_lo)
         if t + h >= tmax:
             # The bound proves the gap stays positive up to tmax.
             return tmax, EXIT_NONE, steps

@@ -410,6 +410,28 @@ def _run_kernel(
             side = 1 if code == EXIT_UPPER else -1
             stop_val = hi if side == 1 else lo
             vj = s2[n + j]
+            if side == depart and side * vj < 0.0:
+                # Back at the stop it left while still moving away from it: the hop (height
+                # v²/2|a|) is below the round-off floor of the gap, so the search cannot
+                # resolve it (with large modal amplitudes this happens at rebound speeds
+                # above ``stick_velocity``). The rest of the chatter sequence is
+                # unresolvable too: end it by holding, as for small rebounds. (Recording a
+                # zero-impulse "impact" here and departing again repeats forever.)
+                for i in range(n):
+                    s2[n + i] -= vj * u[i]
+                s2[j] = stop_val
+                s2[n + j] = 0.0
+                s[:] = s2
+                t = tc
+                mode = side
+                depart = 0
+                stall = stall + 1 if t == t_last else 0
+                t_last = t
+                seg_t[n_seg] = t + toff
+                seg_mode[n_seg] = mode
+                seg_s[n_seg, :] = s
+                n_seg += 1
+                continue
             imp_t[n_imp] = tc + toff
             imp_stop[n_imp] = side
             s2[j] = stop_val
@@ -468,14 +490,23 @@ def _run_kernel(
                 release = True
             else:
                 dep = side if abs(fnow) <= tol_f else 0
+                # F_c's zero level; moved just past the round-off band when hold ⇄ release
+                # has already cycled at this instant (an exact tangency of F_c: it touches
+                # zero and turns back into the holding region, and the free flight then
+                # sticks again at once). The hold is then advanced through the tangency to
+                # the next genuine sign change instead of cycling.
+                lev = 0.0
+                if stall >= 2 and t == t_last:
+                    lev = 2.0 * tol_f * side
+                    dep = 0
                 t_win = min(t_end, t + window)
                 if side == 1:
                     tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, -np.inf, 0.0, dep, MAX_STEPS
+                        dr, lam_rh, p_f, omega, cf, t, t_win, -np.inf, lev, dep, MAX_STEPS
                     )
                 else:
                     tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, 0.0, np.inf, dep, MAX_STEPS
+                        dr, lam_rh, p_f, omega, cf, t, t_win, lev, np.inf, dep, MAX_STEPS
                     )
                 steps += st + 1
                 tc = max(tc, t)
@@ -982,7 +1013,8 @@ def simulate(
         )
         total_imp += ni
         total_steps += steps
-        for k, arr in zip(("t", "stop", "z", "vb", "va"), (imp_t, imp_stop, imp_z, imp_vb, imp_va)):
+        arrays_out = (imp_t, imp_stop, imp_z, imp_vb, imp_va)
+        for k, arr in zip(("t", "stop", "z", "vb", "va"), arrays_out, strict=True):
             logs[k].append(arr[:ni].copy())
         seg_t.append(st_t[:ns].copy())
         seg_m.append(st_m[:ns].copy())
@@ -1009,7 +1041,8 @@ def simulate(
     seg_state = np.concatenate(seg_s)
     # The initial segment's mode: a start held at the stop is resolved by the first event
     # at t0 (which then follows it), so mode 0 is right for the zero-length first piece.
-    t_final = float(clock[0] + clock[3]) if status != Status.T_END else float(t_end)
+    # Local time + offset can round a hair below t0 for a run that ends where it started.
+    t_final = max(t0, float(clock[0] + clock[3])) if status != Status.T_END else float(t_end)
     sim = Simulation(
         model=model, parameters=params, sigma=sig, t0=t0, t_final=t_final,
         final_state=s.copy(), final_mode=int(clock[1]), status=status,
