@@ -127,6 +127,28 @@ def test_paper_law_does_not_conserve_energy_exactly():
     assert abs(w @ m @ w - v @ m @ v) > 1e-8
 
 
+def test_kinetic_energy_change_at_impact_pivot_never_gains_paper_can():
+    """With e < 1 the pivot law always loses kinetic energy, ΔT = −½(1−e²)ẏ⁻²uᵀMu; the
+    paper's law (Eq. 4) is not momentum-consistent and can gain a little (measured: up to
+    8.5e-4 of T at e = 1 and ~1.6e-6 at e = 0.8, for impacts with |ẋ⁻| ≫ |ẏ⁻|)."""
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(20000, 2)) * np.c_[rng.choice([0.01, 0.1, 1, 10], 20000), np.ones(20000)]
+    for e, paper_bound in ((1.0, 1e-3), (0.8, 3e-6), (0.5, 1e-6)):
+        for law in ("pivot", "paper"):
+            p = Parameters(restitution=e, impact_law=law)
+            m = mass_matrix(p)
+            w = apply_impact(p, v)
+            t0 = 0.5 * np.einsum("ni,ij,nj->n", v, m, v)
+            rel = (0.5 * np.einsum("ni,ij,nj->n", w, m, w) - t0) / t0
+            if law == "pivot":
+                u = np.array([-m[0, 1] / m[0, 0], 1.0])
+                np.testing.assert_allclose(
+                    rel * t0, -0.5 * (1 - e**2) * v[:, 1] ** 2 * (u @ m @ u), atol=1e-12 * t0.max())
+            else:
+                assert rel.max() > 0.0  # it does gain energy in some impacts
+                assert rel.max() < paper_bound
+
+
 def test_paper_law_matches_eq4_term_by_term():
     rng = np.random.default_rng(3)
     for _ in range(30):
