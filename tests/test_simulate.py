@@ -397,9 +397,22 @@ def _assert_inside(run, per_segment=400):
     t = np.concatenate(ts)
     y = run.trajectory(t)[:, run.system.stop]
     assert np.all(np.abs(y) <= 1 + 1e-12)
+    # Between samples: refine every sampled local maximum of |y| (a near-graze hides there)
+    # by a bounded scalar maximisation on the exact trajectory.
+    from scipy.optimize import minimize_scalar
+
+    a = np.abs(y)
+    peaks = np.flatnonzero((a[1:-1] >= a[:-2]) & (a[1:-1] >= a[2:]) & (a[1:-1] > 0.99)) + 1
+    for i in peaks[:200]:
+        lo, hi = t[i - 1], t[i + 1]
+        if hi <= lo:
+            continue
+        r = minimize_scalar(lambda tt: -abs(run.trajectory([tt])[0, run.system.stop]),
+                            bounds=(lo, hi), method="bounded", options={"xatol": 1e-13})
+        assert -r.fun <= 1 + 1e-12
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     mu=st.floats(0.005, 0.05), tuning=st.floats(2.8, 3.2), sigma=st.floats(0.1, 0.5),
     e=st.floats(0.0, 1.0), f=st.floats(0.0, 0.02), zeta=st.floats(0.0, 0.05),
@@ -409,9 +422,9 @@ def _assert_inside(run, per_segment=400):
 def test_no_missed_impacts_random(mu, tuning, sigma, e, f, zeta, y0, v0, x0, law):
     p = Parameters(mass_ratio=mu, tuning=tuning, restitution=e, force=f, damping=zeta,
                    impact_law=law)
-    run = simulate(p, sigma, [x0, y0, 0.0, v0], max_impacts=40, t_end=400.0)
+    run = simulate(p, sigma, [x0, y0, 0.0, v0], max_impacts=60, t_end=400.0)
     assert run.status.successful
-    _assert_inside(run)
+    _assert_inside(run, per_segment=1000)
     assert np.all(np.abs(run.impact_position[:, 1]) == 1.0)
 
 
@@ -582,3 +595,18 @@ def test_first_crossing_never_returns_before_its_start():
                          depart=-1)
     assert res.code == -1
     assert res.time >= t0
+
+
+def test_paper_law_energy_without_forcing_decays_up_to_its_small_gain():
+    """The paper's impact law is not momentum-consistent (see test_model): an impact can gain
+    up to ~1.6e-6 of the energy at e = 0.8; over a run the energy still decays."""
+    p = Parameters(force=0.0, restitution=0.8)  # impact_law="paper", the default
+    sigma = 0.3
+    s0 = np.array([0.02, 0.0, 0.01, 2.0])
+    run = simulate(p, sigma, s0, max_impacts=300, t_end=400.0)
+    before = np.column_stack([run.impact_position, run.impact_velocity_before])
+    after = np.column_stack([run.impact_position, run.impact_velocity_after])
+    eb, ea = energy(p, sigma, before), energy(p, sigma, after)
+    assert run.n_impacts > 10
+    assert np.all(ea <= eb * (1 + 3e-6))
+    assert ea[-1] < 0.5 * float(energy(p, sigma, s0))
