@@ -108,12 +108,22 @@ def test_batched_flight_matches_flight_model():
             np.testing.assert_allclose(hm[:, 3:], pf, atol=1e-11)
 
 
-def test_multipliers_match_simulator_impact_map():
+@pytest.mark.parametrize(("sigma", "damping", "law"), [
+    (0.34, 0.0, "paper"), (0.30, 0.0, "paper"), (0.34, 0.01, "paper"), (0.33, 0.02, "pivot"),
+    (0.345, 0.005, "pivot"),
+])
+def test_multipliers_match_simulator_impact_map(sigma, damping, law):
     from tunedimpact.simulate import impact_map
 
-    for sigma in (0.34, 0.30):
-        o = next(o for o in symmetric_orbits(P9, sigma) if o.sign_ok)
-        system = LinearSystem.from_parameters(P9, sigma)
+    prm = P9.replace(damping=damping, impact_law=law)
+    # Physical orbits only: where the orbit penetrates, the simulator's map has extra impacts.
+    # (Close to a grazing the map is smooth only on a tiny scale and a 1e-6 central
+    # difference is not accurate to 1e-6; e.g. at σ = 0.17 with 1 % damping it converges to
+    # our multipliers only as h → 1e-7.)
+    orbits = [o for o in symmetric_orbits(prm, sigma) if o.physical]
+    assert orbits
+    for o in orbits[:1]:
+        system = LinearSystem.from_parameters(prm, sigma)
         period = 2.0 * math.pi / system.omega
 
         def cycle(z, system=system, period=period):
@@ -162,14 +172,20 @@ def test_stable_orbit_attracts_and_unstable_repels():
     assert np.max(np.abs(last - u.states[0])) > 1e-4
 
 
-def test_fcr_above_impacts_below_linear():
+@pytest.mark.parametrize("sigma", [0.25, 0.33, 0.36])
+def test_fcr_above_impacts_below_linear(sigma):
     from tunedimpact.simulate import steady_state
 
-    sigma = 0.25
     fcr = float(linear.critical_force(P9, sigma))
-    # Above f_cr: from rest and from a small state, the motion keeps impacting.
+    # Above f_cr: from rest, from small and from large random states, the motion keeps
+    # impacting (the non-impacting response would need |Y| > 1).
     above = P9.replace(force=1.5 * fcr, damping=0.01)
-    for s0 in (None, [0.001, 0.2, 0.0, 0.0]):
+    rng = np.random.default_rng(int(sigma * 1000))
+    starts = [None, [0.001, 0.2, 0.0, 0.0]] + [
+        [rng.normal(0, 0.05), rng.uniform(-1, 1), rng.normal(0, 0.01), rng.normal(0, 1)]
+        for _ in range(4)
+    ]
+    for s0 in starts:
         st = steady_state(above, sigma, s0, transient_impacts=300, record_impacts=40)
         assert st.kind != "non-impacting"
     # Below f_cr: a small initial state reaches the linear response (no impacts).
@@ -265,12 +281,20 @@ def test_two_orbits_coexist_for_perfect_tuning():
     # Paper (Section 4): for ñ = 3 a stable and an unstable symmetric impacting orbit coexist
     # over part of the speed range. It holds only in a narrow band near σ ≈ 0.34 and only
     # for small forces; see docs/theory.md (Periodic orbits) for the numbers.
-    p = P9.replace(tuning=3.0, force=0.002)
     sig = np.linspace(0.25, 0.40, 1501)
-    ds = response_curve(p, sig)
-    both = (ds.physical.values[:, 0] == 1) & (ds.physical.values[:, 1] == 1)
-    pair = both & (ds.stable.values[:, 0] == 1) & (ds.stable.values[:, 1] == 0)
+
+    def pairs(force):
+        ds = response_curve(P9.replace(tuning=3.0, force=force), sig)
+        both = (ds.physical.values[:, 0] == 1) & (ds.physical.values[:, 1] == 1)
+        return both & (ds.stable.values[:, 0] == 1) & (ds.stable.values[:, 1] == 0)
+
+    pair = pairs(0.002)
     assert pair.any()
+    # measured: the stable/unstable physical pair exists for σ in about [0.3351, 0.3423]
+    assert 0.33 < sig[pair].min() and sig[pair].max() < 0.345
+    # At the paper's f = 0.005 the statement does not hold: no σ has such a pair (the
+    # second root has ẏ⁻ > 0 everywhere) — written down as a discrepancy in the docs.
+    assert not pairs(0.005).any()
 
 
 def test_non_penetration_window_near_resonance():
