@@ -51,12 +51,54 @@ def test_orbit_readings_are_ordered_and_linear_is_below_threshold():
 
 
 def test_panel_a_paper_reading_underestimates_simulation():
-    # e = 0.5 (panel a): measured periodic/sim = 0.31-0.51, physical/sim = 0.08-0.43.
+    # e = 0.5 (panel a), 61 σ, 600 + 200 periods: measured sim x_max = 1.32, 7.82, 19.65,
+    # 32.87, 40.96 against the paper's reading 0.67, 1.01, 1.68, 2.51, 3.35, i.e.
+    # periodic/sim = 0.51, 0.13, 0.085, 0.076, 0.082 and physical/sim = 0.43-0.014. The
+    # simulated peaks for f >= 0.006 are not converged (they grow with the record, see
+    # test_simulated_peak_is_locked_blade_resonance), so only the one-sided relation is
+    # asserted: the paper's reading is well below the simulated peak.
     orb, sim = _pair(restitution=0.5)
     per, phys = _ratios(orb, sim)
-    assert np.all((per > 0.2) & (per < 0.7)), per
-    assert np.all(phys < 0.55), phys
-    assert np.all(phys < per)
+    assert per[0] < 0.7 and np.all(per[1:] < 0.25), per
+    assert np.all(phys <= per), (phys, per)
+    # the simulated peak sits at the absorber-locked blade's resonance σ ≈ 0.34234 (measured
+    # at 0.3417-0.3430 for every f)
+    assert np.all(np.abs(sim.sigma_simulated.values - sim.sigma_locked.values) < 1e-3)
+
+
+def test_simulated_peak_is_locked_blade_resonance():
+    # Why the undamped simulated peak does not converge: at the locked blade's resonance the
+    # absorber sticks most of the time, and the blade grows like the undamped locked blade,
+    # at (sticking fraction) × f/(2 M11 ω) = stick × 2π ζ x_locked(ζ) per forcing period,
+    # without bound. Measured (e = 0.5, f = 0.01): block maxima 3.8, 7.7, ..., 40.5 over
+    # 10 × 200 periods, growth / (stick × locked rate) = 0.93-0.99, sticking 0.25 → 0.78.
+    # With 0.1 % modal damping the same run saturates at x = 2.903 (sticking 0.42), below the
+    # locked ζ = 0.1 % peak 4.63.
+    from tunedimpact.simulate import simulate
+
+    def blocks(p, s):
+        period = 2 * np.pi / (3 * s)
+        state, t, mx, st = np.zeros(4), 0.0, [], []
+        for _ in range(10):
+            r = simulate(p, s, state, t0=t, t_end=t + 200 * period, max_impacts=10**6)
+            xs = r.trajectory(np.linspace(r.t0, r.t_final, 200 * 64 + 1))[:, 0]
+            mx.append(np.abs(xs).max())
+            si = r.sticking_intervals
+            st.append(np.sum(si[:, 1] - si[:, 0]) / (r.t_final - r.t0))
+            state, t = r.final_state, r.t_final
+        return np.array(mx), np.array(st)
+
+    kw = {"mass_ratio": 0.024, "restitution": 0.5, "tuning": 3.007, "force": 0.01, **BASE}
+    ref = peak_response(Parameters(**kw), [0.01], np.linspace(0.34, 0.345, 11))
+    s, locked = float(ref.sigma_locked[0]), float(ref.x_max_locked[0])
+    rate = 2 * np.pi * 1e-3 * locked * 200  # undamped locked growth per 200 periods
+    mx, st = blocks(Parameters(**kw), s)
+    growth = np.diff(mx)[3:] / (st[4:] * rate)
+    assert np.all((growth > 0.85) & (growth < 1.05)), growth
+    assert st[-1] > 0.7 and mx[-1] > 8 * locked
+    mxd, std = blocks(Parameters(**kw, damping=1e-3), s)
+    assert abs(mxd[-1] - mxd[-3]) < 1e-3 * mxd[-1] and mxd[-1] < 0.7 * locked, mxd
+    assert 0.35 < std[-1] < 0.5
 
 
 def test_panel_b_paper_reading_overestimates_for_small_mass():
@@ -79,19 +121,22 @@ def test_panel_c_undertuned_orbits_miss_the_simulated_peak():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("kw", "lo", "hi"),
-    [({"restitution": 0.9}, 0.15, 1.0), ({"restitution": 0.7}, 0.15, 1.0),
-     ({"restitution": 0.3}, 0.1, 1.0), ({"tuning": 3.28}, 0.15, 1.0), ({}, 0.15, 1.0),
-     ({"mass_ratio": 0.018}, 0.4, 2.0), ({"mass_ratio": 0.012}, 0.4, 2.5)],
+    [({"restitution": 0.9}, 0.35, 0.85), ({"restitution": 0.7}, 0.15, 0.65),
+     ({"restitution": 0.3}, 0.02, 0.45), ({"tuning": 3.28}, 0.2, 0.9), ({}, 0.2, 0.85),
+     ({"mass_ratio": 0.018}, 0.4, 0.95), ({"mass_ratio": 0.012}, 0.35, 1.8)],
 )
 def test_every_fig11_curve_against_simulation(kw, lo, hi):
-    # μ = 0.024 curves: the paper's reading underestimates the simulated peak (measured
-    # 0.15-0.9 across two versions of the simulator; the chaotic peaks on a 61-point σ grid
-    # move by up to ~30 % with round-off-level changes). μ = 0.012-0.018: it tracks within
-    # a factor ~2 either way. The physical reading is always well below.
+    # Measured periodic/sim over f = 0.004-0.02 (61 σ, 600 + 200 periods): e = 0.9
+    # 0.50-0.64, e = 0.7 0.24-0.45, e = 0.3 0.043-0.33, ñ = 3.28 0.31-0.68, e = 0.8
+    # 0.34-0.65, μ = 0.018 0.59-0.71, μ = 0.012 0.54-1.38. For μ = 0.024 the σ grid has a
+    # point 3e-6 from the locked blade's resonance, where the undamped simulated peak grows
+    # with the dwell time (not converged), so the paper's reading is a lower estimate there
+    # (hi < 1); at μ = 0.012-0.018 the nearest point is 0.6-3e-4 away and the peaks are
+    # smaller. Physical/sim measured <= 0.43 everywhere.
     orb, sim = _pair(**kw)
     per, phys = _ratios(orb, sim)
     assert np.all((per > lo) & (per < hi)), per
-    assert np.all(phys < 0.5), phys
+    assert np.all(phys < 0.5) and np.all(phys <= per), phys
 
 
 def _study_spec(**changes):

@@ -86,6 +86,7 @@ __all__ = [
     "orbit_curve",
     "periodic_orbit",
     "response_curve",
+    "saltation_matrix",
     "symmetric_orbits",
 ]
 
@@ -916,11 +917,47 @@ def _reset(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
     return rmat, uvec
 
 
-def _saltation(fm: FlightModel, p: Parameters, t: float, s_minus: np.ndarray) -> np.ndarray:
-    rmat, _ = _reset(p)
-    fm_ = _field(fm, t, s_minus)
-    fp = _field(fm, t, rmat @ s_minus)
-    return rmat + np.outer(fp - rmat @ fm_, np.eye(4)[1]) / s_minus[3]
+def saltation_matrix(flight_model: FlightModel, params: Parameters, t: Any,
+                     s_minus: Any) -> np.ndarray:
+    """Saltation matrix S of an impact of the absorber on a stop (y = ±1).
+
+    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻), with R the linear impact reset of ``params`` (the
+    restitution law on ẏ with the coupled jump of ẋ), F∓ = A s∓ + b cos(ωτ) the vector field
+    just before and just after the impact, s⁺ = R s⁻, and the impact surface h = y ∓ 1, so
+    ∇h = e_y and ∇h·F⁻ = ẏ⁻. It maps a perturbation of the state just before the impact to
+    the perturbation just after it, accounting for the shift of the impact time; the Floquet
+    multipliers of :mod:`tunedimpact.orbits` and the Lyapunov exponent of
+    :func:`tunedimpact.sweeps.lyapunov_exponent` are products of S and flight transitions.
+
+    Parameters
+    ----------
+    flight_model : tunedimpact.flight.FlightModel
+        The flight of the system at the rotor speed (A, b, ω and phase).
+    params : Parameters
+        The system (restitution and impact law define R).
+    t : float or array_like
+        Impact time(s) τ, shape () or (k,).
+    s_minus : array_like
+        State(s) (x, y, ẋ, ẏ) just before the impact, shape (4,) or (k, 4); ẏ⁻ ≠ 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        S, shape (4, 4), or (k, 4, 4) for k impacts.
+    """
+    rmat, _ = _reset(params)
+    sm = np.asarray(s_minus, dtype=float)
+    tt = np.asarray(t, dtype=float)
+    sysm = flight_model.system
+    b = np.zeros(4)
+    b[2:] = np.linalg.solve(sysm.mass, sysm.force)
+    cos = np.cos(flight_model.omega * tt + sysm.phase)[..., None]
+    f_minus = sm @ flight_model.a.T + cos * b
+    f_plus = (sm @ rmat.T) @ flight_model.a.T + cos * b
+    col = (f_plus - f_minus @ rmat.T) / sm[..., 3:4]
+    salt = np.broadcast_to(rmat, (*sm.shape[:-1], 4, 4)).copy()
+    salt[..., :, 1] += col
+    return salt
 
 
 def _general_monodromy(p, sigma, times, states, stops, periods) -> np.ndarray:
@@ -932,7 +969,7 @@ def _general_monodromy(p, sigma, times, states, stops, periods) -> np.ndarray:
         ta = times[i]
         tb = times[i + 1] if i + 1 < k else times[0] + tc
         sm = _fly(fm, ta, states[i], tb)
-        mono = _saltation(fm, p, tb, sm) @ fm.transition(tb - ta) @ mono
+        mono = saltation_matrix(fm, p, tb, sm) @ fm.transition(tb - ta) @ mono
     return mono
 
 
@@ -1174,7 +1211,7 @@ def bifurcating_orbit(
     span = orbit.times[1] - orbit.times[0]
     s0 = orbit.states[0]
     sm = _fly(fm, orbit.times[0], s0, orbit.times[1])
-    step = _saltation(fm, params, orbit.times[1], sm) @ fm.transition(span)  # SΦ
+    step = saltation_matrix(fm, params, orbit.times[1], sm) @ fm.transition(span)  # SΦ
     kap, vecs = np.linalg.eig(-step)
     # The critical eigenvalue is the one nearest to −1 (μ = +1) or ±i (μ = −1).
     dist = np.minimum(np.abs(kap + 1.0), np.minimum(np.abs(kap - 1j), np.abs(kap + 1j)))

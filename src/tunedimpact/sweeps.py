@@ -514,7 +514,7 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
         λ in 1/(forcing period T = 2π/(nσ)); NaN if the run has fewer than 3 impacts or
         contains sticking (the map then is not a smooth flight-and-impact product).
     """
-    from .orbits import _flight_model, _reset
+    from .orbits import _flight_model, saltation_matrix
 
     w = check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
     p, sigma = getattr(run, "parameters", None), getattr(run, "sigma", None)
@@ -525,20 +525,9 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
         return math.nan
     fm = _flight_model(p, sigma)
     t = run.impact_time
-    s_after = np.concatenate([run.impact_position, run.impact_velocity_after], axis=1)
     s_before = np.concatenate([run.impact_position, run.impact_velocity_before], axis=1)
     phi = fm.transition(np.diff(t))  # (k−1, 4, 4)
-    rmat, _ = _reset(p)
-    sysm = fm.system
-    b = np.zeros(4)
-    b[2:] = np.linalg.solve(sysm.mass, sysm.force)
-    cos = np.cos(fm.omega * t[1:] + sysm.phase)[:, None]
-    f_minus = s_before[1:] @ fm.a.T + cos * b
-    f_plus = s_after[1:] @ fm.a.T + cos * b
-    # S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻) with ∇h = e_y and ∇h·F⁻ = ẏ⁻.
-    col = (f_plus - f_minus @ rmat.T) / s_before[1:, 3:4]
-    salt = np.broadcast_to(rmat, (k - 1, 4, 4)).copy()
-    salt[:, :, 1] += col
+    salt = saltation_matrix(fm, p, t[1:], s_before[1:])  # (k−1, 4, 4)
     jac = salt @ phi
     v = np.ones(4) / 2.0
     acc = 0.0

@@ -75,7 +75,8 @@ def bifurcation_command(
         )
     elapsed = time.perf_counter() - t0
     impacts = int(ds["impacts"].sum())
-    console.print(f"{impacts} impacts in {elapsed:.1f} s ({impacts / max(elapsed, 1e-9):.0f}/s); "
+    console.print(f"{impacts} impacts in {elapsed:.1f} s ({impacts / max(elapsed, 1e-9):.0f}/s, "
+                  "including one-time JIT compilation); "
                   f"chatter at {int(ds['chatter'].sum())}, sticking at "
                   f"{int(ds['sticking'].sum())} of {ds.sizes['sweep'] * ds.sizes['sigma']} "
                   "speeds")

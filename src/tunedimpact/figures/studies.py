@@ -2,8 +2,8 @@
 
 ``compute_fig11(quick)`` evaluates the caption's eleven curves with
 :func:`tunedimpact.sweeps.peak_response` — both orbit-based readings and the absorber-locked
-reference (ζ = 0.1 %) — and overlays simulated peaks (up and down σ sweeps, the ground truth)
-on every panel in the full mode, on panel (a) in the quick mode.
+reference (ζ = 0.1 %) — and overlays simulated peaks (up and down σ sweeps of the undamped
+model) on panel (a): four curves in the full mode, two in the quick mode.
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
     quick : bool
         Coarse grids (10 forces, 300 σ) and simulated points for two curves of panel (a)
         only, for tests and previews; the full mode uses 40 forces, 2000 σ points and
-        simulated peaks at 6 forces on every curve (about a minute on one core).
+        simulated peaks at 5 forces (0.004–0.02) on the four panel (a) curves (about 45 s
+        on one core).
 
     Returns
     -------
@@ -80,8 +81,11 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
     sig = np.linspace(*FIG11_SIGMA, 300 if quick else 2000)
     orb = peak_response(params, forces, sig, "orbits", locked_damping=LOCKED_DAMPING)
     sim_forces = np.array([0.004, 0.012]) if quick else np.array(
-        [0.002, 0.004, 0.006, 0.01, 0.015, 0.02])
-    sim_sel = [0, 3] if quick else list(range(len(cases)))
+        [0.004, 0.006, 0.01, 0.015, 0.02])
+    # Simulated points on panel (a) only (4 curves × 5 forces, ~35 s): the undamped simulated
+    # peak is not grid-converged (docs/theory.md, "Parameter studies"), so more curves would
+    # add time, not certainty.
+    sim_sel = [0, 3] if quick else [i for i, c in enumerate(cases) if c[0] == "a"]
     sim_sig = np.linspace(*FIG11_SIM_SIGMA, 31 if quick else 61)
     tr, rec = (300, 100) if quick else (600, 200)
     sim = peak_response([params[i] for i in sim_sel], sim_forces, sim_sig, "simulation",
