@@ -1,5 +1,5 @@
 """Peak blade response versus force for three absorber masses (paper Fig. 11b), from the
-orbit branches (fast) with a few simulated points (the ground truth) overlaid.
+orbit branches (fast) with a few simulated points (the model's actual motion) overlaid.
 
     python examples/peak_response_study.py [--out DIR] [--workers N]
 

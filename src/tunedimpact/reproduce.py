@@ -283,7 +283,8 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
         rows.append(Statement(f"fig11{panel}_trend", f"§5.2, Fig. 11{panel}", claim,
                               "yes", "; ".join(parts),
                               "From the Fig. 11 data (orbit envelopes and simulated up/down "
-                              "sweeps, the simulation being the ground truth)."))
+                              "sweeps: the model's actual motion; undamped, its peak near the locked "
+                              "resonance grows with the time spent there, see the theory page)."))
     parts = []
     for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
                             ("x_max_simulated", "sim_force", "simulated")):

@@ -27,13 +27,18 @@ the σ grid, with ``sigma_*`` the speed where it is reached. Where no candidate 
 work (modes, e^{AΔ}, the matching matrix and its null space) is done once per σ and shared
 by every force level, which is what makes large force × σ grids cheap.
 
-``method="simulation"`` (ground truth, slow). For each f two event-driven simulations sweep
+``method="simulation"`` (the model's actual motion, slow). For each f two event-driven simulations sweep
 σ up and down the grid, carrying the state from one σ to the next (the forcing phase nστ is
 kept continuous), so hysteresis, chaos and chatter show. At each σ the first
 ``transient_periods`` forcing periods are discarded and the peak |x| of the next
 ``record_periods`` is recorded (sampled ``samples_per_period`` times per period plus the
 exact impact states; the sampling error of a peak is below (π/samples)²/2, 0.12 % at 64).
-``x_max_simulated`` is the larger of the up- and down-sweep maxima.
+``x_max_simulated`` is the larger of the up- and down-sweep maxima. This is the exact motion
+of the model, but in the undamped model it is not a converged number near the locked-blade
+resonance: there the absorber spends most of the time stuck at a stop, the blade behaves
+like the locked one (whose undamped resonance is unbounded) and the peak grows with the time
+spent near that speed. Give the system modal damping (``Parameters.damping``) for a peak
+that converges; the docs' theory page has the measurements.
 
 Both methods also give ``x_max_locked``: the peak of the blade with the absorber locked
 (Section 3.1) with damping ratio ``locked_damping`` (default :data:`LOCKED_DAMPING` = 0.1 %,
@@ -332,7 +337,7 @@ def peak_response(
         ``"orbits"``: envelopes of the symmetric-orbit branches and the linear response
         (module docstring: ``x_max_periodic`` is the paper's reading, ``x_max_physical``
         the stable-and-physical one). ``"simulation"``: simulated up and down sweeps with the
-        state carried from σ to σ (``x_max_simulated``; the ground truth, much slower).
+        state carried from σ to σ (``x_max_simulated``: the model's actual motion; much slower).
     executor : concurrent.futures.Executor, optional
         Runs the tasks (σ chunks of 250 speeds per case for ``"orbits"``; one sweep per
         case, force and direction for ``"simulation"``), e.g. ``Client.get_executor()`` of
