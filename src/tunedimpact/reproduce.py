@@ -267,7 +267,7 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
                                 ("x_max_simulated", "sim_force", "simulated")):
             sub, vals = _trend(ds, panel, var, fdim, 0.01)
             if not np.isfinite(vals).any():
-                parts.append(f"{name}: not computed at this force (quick mode)")
+                parts.append(f"{name}: not simulated for this panel at this force")
                 continue
             keys = sub[coord].values
             order = np.argsort(keys)
@@ -290,7 +290,7 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
                             ("x_max_simulated", "sim_force", "simulated")):
         sub, vals = _trend(ds, "c", var, fdim, 0.01)
         if not np.isfinite(vals).any():
-            parts.append(f"{name}: not computed at this force (quick mode)")
+            parts.append(f"{name}: not simulated for this panel at this force")
             continue
         spread = (np.nanmax(vals) - np.nanmin(vals)) / np.nanmean(vals)
         parts.append(f"{name}: relative spread over ñ = "
@@ -399,11 +399,14 @@ def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
           "of the paper beside our value; 'rel. diff.' is (ours − paper)/paper.", "",
           "| where | statement | paper | ours | rel. diff. | note |",
           "|---|---|---|---|---|---|"]
+    def cell(text) -> str:  # a bar inside a cell would end it
+        return str(text).replace("|", "\\|")
+
     for r in rows:
         rd = r.relative_difference
         rds = "" if math.isnan(rd) else f"{rd:+.2%}"
-        md.append(f"| {r.where} | {r.claim} | {_fmt(r.paper)} | {_fmt(r.ours)} | {rds} | "
-                  f"{r.note} |")
+        md.append(f"| {cell(r.where)} | {cell(r.claim)} | {cell(_fmt(r.paper))} | "
+                  f"{cell(_fmt(r.ours))} | {rds} | {cell(r.note)} |")
     md += ["", "## Figures", ""]
     md += [f"![Figure {n}](fig{n}.png)" for n in figures]
     cells = "".join(
