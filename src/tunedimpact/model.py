@@ -26,6 +26,7 @@ import numpy as np
 
 __all__ = [
     "IMPACT_LAWS",
+    "PARAMETER_FIELDS",
     "ParameterError",
     "Parameters",
     "mass_matrix",
@@ -39,6 +40,23 @@ __all__ = [
 ]
 
 IMPACT_LAWS = ("paper", "pivot")
+
+#: The flat names of the parameters as they appear in design files, study specs, CLI options
+#: and netCDF attributes: the fields of :class:`Parameters`, with ``gamma`` as an
+#: alternative to ``tuning`` and ``zeta1``/``zeta2`` for the two damping ratios.
+PARAMETER_FIELDS = (
+    "mass_ratio",
+    "alpha",
+    "delta",
+    "tuning",
+    "gamma",
+    "order",
+    "restitution",
+    "force",
+    "zeta1",
+    "zeta2",
+    "impact_law",
+)
 
 
 class ParameterError(ValueError):

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import ParameterError, Parameters
+from .model import PARAMETER_FIELDS, ParameterError, Parameters
 
 __all__ = [
     "Analysis",
@@ -63,19 +63,6 @@ GRID_FIELDS = (
     "zeta1",
     "zeta2",
     "sigma",
-)
-PARAMETER_FIELDS = (
-    "mass_ratio",
-    "alpha",
-    "delta",
-    "tuning",
-    "gamma",
-    "order",
-    "restitution",
-    "force",
-    "zeta1",
-    "zeta2",
-    "impact_law",
 )
 SPEC_KEYS = (
     "analysis", "parameters", "design", "grid", "sweep", "options", "execution", "title",

@@ -28,7 +28,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from ..model import ParameterError, Parameters
+from ..model import PARAMETER_FIELDS, ParameterError, Parameters
 from ..units import Design, DesignFile, load_design, parse_quantity, sigma_from_speed
 from ._app import UserError
 
@@ -117,19 +117,7 @@ SpeedOpt = Annotated[
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 
-_OVERRIDES = (
-    "mass_ratio",
-    "alpha",
-    "delta",
-    "tuning",
-    "gamma",
-    "order",
-    "restitution",
-    "force",
-    "zeta1",
-    "zeta2",
-    "impact_law",
-)
+_OVERRIDES = PARAMETER_FIELDS
 
 
 _PARAMETER_OPTIONS: dict[str, Any] = {
