@@ -85,9 +85,16 @@ def test_failed_point_recorded_not_fatal(tmp_path):
         ({"grid": {"mass_ratio": [0.01, float("nan")], "sigma": [0.1]}}, "grid.mass_ratio"),
         ({"grid": {"mass_ratio": [0.01]}}, "grid.sigma"),
         ({"grid": {}}, "grid"),
-        ({"parameters": {"alpha": 1.5}}, "alpha"),
+        ({"parameters": {"alpha": 1.5}}, "parameters.alpha"),
         ({"execution": {"block": -1}}, "execution.block"),
         ({"options": {"x": 1}}, "options.x"),
+        ({"grid": {"mass_ratio": [0.01], "sigma": "0.3"}}, "grid.sigma"),
+        ({"grid": {"mass_ratio": [True], "sigma": [0.1]}}, "grid.mass_ratio"),
+        ({"grid": {"mass_ratio": [0.01], "sigma": {"start": 0.1, "stop": 0.5,
+                                                    "num": 10**12}}}, "grid.sigma.num"),
+        ({"grid": {"mass_ratio": [0.01], "sigma": {"start": 0.1, "stop": 0.5, "num": 3,
+                                                    "log": "yes"}}}, "grid.sigma.log"),
+        ({"title": 3}, "title"),
     ],
 )
 def test_malformed_specs_name_the_key(changes, key):
@@ -192,13 +199,19 @@ def test_grid_over_physical_design_quantities(tmp_path):
         ({"colour": 1}, {"sigma": [0.2]}, "design.colour"),
         ({}, {"hub_radius": ["4 parsecs"], "sigma": [0.2]}, "grid.hub_radius"),
         ({}, {"blade_length": ["6 in"], "sigma": [0.2]}, "grid.blade_length"),
+        ({"blade_length": 6}, {"sigma": [0.2]}, "design.blade_length"),
+        ({"hub_radius": None}, {"sigma": [0.2]}, "design.hub_radius"),
         ({"blade_length": "-6 in"}, {"sigma": [0.2]}, "design.blade_length"),
     ],
 )
 def test_bad_design_specs_name_the_key(design_changes, grid, key):
     design = {"blade_length": "6 in", "path_radius": "0.9685 in", "hub_radius": "4 in",
               "placement": "tip", "mass_ratio": 0.024, "omega0": "282 rad/s", "order": 3}
-    design.update(design_changes)
+    for k, v in design_changes.items():  # None: leave the quantity out
+        if v is None:
+            design.pop(k)
+        else:
+            design[k] = v
     with pytest.raises(SpecError) as err:
         parse_spec({"analysis": "modes", "design": design, "grid": grid})
     assert err.value.field == key

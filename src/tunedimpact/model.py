@@ -41,6 +41,11 @@ __all__ = [
 
 IMPACT_LAWS = ("paper", "pivot")
 
+# Numerical range of the unbounded parameters (and of σ): far beyond any physical design,
+# but small enough that γ, M, K and the particular solutions stay finite in float64.
+_SMALL = 1e-12
+_BIG = 1e6
+
 #: The flat names of the parameters as they appear in design files, study specs, CLI options
 #: and netCDF attributes: the fields of :class:`Parameters`, with ``gamma`` as an
 #: alternative to ``tuning`` and ``zeta1``/``zeta2`` for the two damping ratios.
@@ -169,10 +174,11 @@ def check_sigma(sigma: Any, *, positive: bool = False, name: str = "sigma") -> n
         raise ParameterError(name, sigma, "a real number or an array of real numbers") from None
     if arr.size == 0:
         raise ParameterError(name, sigma, "a non-empty grid of speeds")
-    bad = ~np.isfinite(arr) | ((arr <= 0) if positive else (arr < 0))
+    bad = ~np.isfinite(arr) | ((arr <= 0) if positive else (arr < 0)) | (arr > _BIG)
     if bad.any():
         first = arr[bad].flat[0]
-        raise ParameterError(name, float(first), "finite and > 0" if positive else "finite and >= 0")
+        raise ParameterError(name, float(first),
+                             f"in (0, {_BIG:g}]" if positive else f"in [0, {_BIG:g}]")
     return arr
 
 
@@ -183,22 +189,22 @@ class Parameters:
     Parameters
     ----------
     mass_ratio : float
-        μ = m/M, absorber mass over effective blade mass; μ ≥ 0 (μ = 0 is the bare blade,
-        allowed in the linear analysis only).
+        μ = m/M, absorber mass over effective blade mass; μ = 0 (the bare blade, linear
+        analysis only) or 1e-12 ≤ μ ≤ 1e6.
     alpha : float
         α, absorber pivot position along the blade as a fraction of L; 0 < α < 1.
     delta : float
-        δ = R/L, hub radius over blade length; δ ≥ 0.
+        δ = R/L, hub radius over blade length; 0 ≤ δ ≤ 1e6.
     tuning : float
-        ñ = √((α+δ)/γ), the absorber's tuning order (Eq. 8); ñ > 0. The path length
+        ñ = √((α+δ)/γ), the absorber's tuning order (Eq. 8); 1e-12 ≤ ñ ≤ 1e6. The path length
         ratio γ = d/L follows from Eq. (9): γ = (α+δ)/ñ². Use :meth:`from_gamma` to give γ.
     order : float, int, Fraction or str
         n, the engine order of the excitation (integer or a simple fraction such as
-        ``"3/2"``); n > 0.
+        ``"3/2"``); 1e-12 ≤ n ≤ 1e6.
     restitution : float
         e, the coefficient of restitution at the stops; 0 ≤ e ≤ 1.
     force : float
-        f = F L/(K_t ψ₀), dimensionless force amplitude; f ≥ 0.
+        f = F L/(K_t ψ₀), dimensionless force amplitude; 0 ≤ f ≤ 1e6.
     damping : float or (float, float)
         Modal damping ratios (ζ₁, ζ₂) of the in-phase (lower) and out-of-phase (upper) modes,
         each in [0, 1). A scalar sets both. See :func:`damping_matrix` for the definition.
@@ -228,13 +234,16 @@ class Parameters:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "mass_ratio", check_range("mass_ratio", self.mass_ratio, 0.0))
+        mu = check_range("mass_ratio", self.mass_ratio, 0.0, _BIG)
+        if 0.0 < mu < _SMALL:  # below this M is singular to working precision
+            raise ParameterError("mass_ratio", mu, f"0 or in [{_SMALL:g}, {_BIG:g}]")
+        set_(self, "mass_ratio", mu)
         set_(self, "alpha", check_range("alpha", self.alpha, 0.0, 1.0, lo_open=True, hi_open=True))
-        set_(self, "delta", check_range("delta", self.delta, 0.0))
-        set_(self, "tuning", check_range("tuning", self.tuning, 0.0, lo_open=True))
-        set_(self, "order", check_range("order", self.order, 0.0, lo_open=True, fractions=True))
+        set_(self, "delta", check_range("delta", self.delta, 0.0, _BIG))
+        set_(self, "tuning", check_range("tuning", self.tuning, _SMALL, _BIG))
+        set_(self, "order", check_range("order", self.order, _SMALL, _BIG, fractions=True))
         set_(self, "restitution", check_range("restitution", self.restitution, 0.0, 1.0))
-        set_(self, "force", check_range("force", self.force, 0.0))
+        set_(self, "force", check_range("force", self.force, 0.0, _BIG))
         d = self.damping
         if isinstance(d, str) or not hasattr(d, "__len__"):
             d = (d, d)

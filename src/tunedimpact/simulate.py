@@ -637,6 +637,12 @@ class Simulation:
     dense_state: np.ndarray | None = None
 
     # -- convenience views -------------------------------------------------------------
+    def __repr__(self) -> str:
+        # The arrays can hold 10⁵ impacts: show what the run was, not its contents.
+        return (f"Simulation(status={self.status.name}, impacts={self.n_impacts}, "
+                f"sticking_intervals={len(self.sticking_intervals)}, "
+                f"t_final={self.t_final:.6g})")
+
     @property
     def system(self) -> LinearSystem:
         """The simulated :class:`LinearSystem`."""
@@ -1133,7 +1139,7 @@ class SteadyState:
     period_forcing: int
     sticks: bool
     mismatch: float
-    simulation: Simulation
+    simulation: Simulation = dataclasses.field(repr=False)
 
 
 def steady_state(

@@ -73,8 +73,14 @@ STATUS_OK, STATUS_FAILED = 0, 1
 class SpecError(ParameterError):
     """A study spec is malformed: unknown key, wrong type or out-of-range value."""
 
-    def __init__(self, key: str, value: Any, allowed: str):
-        super().__init__(key, value, allowed)
+    def __init__(self, key: str, value: Any, allowed: str, *, problem: str = "is not valid"):
+        super().__init__(key, value, allowed, problem=problem)
+
+
+#: Largest grid axis and grid a spec may ask for (a typo such as num = 10**12 must fail
+#: at once, not after trying to allocate terabytes).
+MAX_AXIS = 10_000_000
+MAX_POINTS = 100_000_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +139,12 @@ def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -
     ``convert`` maps one entry (e.g. a string with a unit, "4 in") to a float; by default
     entries must be numbers.
     """
-    conv = convert or (lambda v: v)
+    def conv(v):
+        if isinstance(v, bool) or (isinstance(v, str) and convert is None):
+            raise SpecError(key, value, "numbers (not strings or booleans)",
+                            problem="has the wrong type")
+        return convert(v) if convert is not None else v
+
     if isinstance(value, dict):
         unknown = set(value) - {"start", "stop", "num", "step", "log"}
         if unknown:
@@ -144,15 +155,20 @@ def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -
             start, stop = float(conv(value["start"])), float(conv(value["stop"]))
         except KeyError as exc:
             raise SpecError(f"{key}.{exc.args[0]}", value, "present (start and stop)") from None
+        except SpecError:
+            raise
         except (TypeError, ValueError):
             raise SpecError(key, value, "numbers for start and stop") from None
         if not (math.isfinite(start) and math.isfinite(stop)):
             raise SpecError(key, value, "finite start and stop")
         if "num" in value:
             num = value["num"]
-            if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-                raise SpecError(f"{key}.num", num, "an integer >= 1")
-            if value.get("log", False):
+            if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_AXIS:
+                raise SpecError(f"{key}.num", num, f"an integer in [1, {MAX_AXIS}]")
+            log = value.get("log", False)
+            if not isinstance(log, bool):
+                raise SpecError(f"{key}.log", log, "true or false", problem="has the wrong type")
+            if log:
                 if start <= 0 or stop <= 0:
                     raise SpecError(key, value, "start, stop > 0 for a log axis")
                 return np.geomspace(start, stop, num)
@@ -162,6 +178,8 @@ def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -
             if not (step > 0 and math.isfinite(step)) or stop < start:
                 raise SpecError(f"{key}.step", value["step"], "> 0 with stop >= start")
             n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            if n > MAX_AXIS:
+                raise SpecError(f"{key}.step", value["step"], f"giving at most {MAX_AXIS} points")
             return start + step * np.arange(n)
         raise SpecError(key, value, "a list or a table with num or step")
     if isinstance(value, int | float | str) and not isinstance(value, bool):
@@ -170,6 +188,8 @@ def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -
         raise SpecError(key, value, "a non-empty list of numbers or {start, stop, num}")
     try:
         arr = np.asarray([conv(v) for v in value], dtype=float)
+    except SpecError:
+        raise
     except (TypeError, ValueError):
         raise SpecError(key, value, "a list of numbers") from None
     if arr.ndim != 1 or not np.all(np.isfinite(arr)):
@@ -269,7 +289,8 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         raise SpecError("spec", type(data).__name__, "a TOML table")
     for k in data:
         if k not in SPEC_KEYS:
-            raise SpecError(k, data[k], f"a known top-level key ({', '.join(SPEC_KEYS)})")
+            raise SpecError(k, data[k], f"one of the keys {', '.join(SPEC_KEYS)}",
+                            problem="is not a known key")
     name = data.get("analysis")
     if name not in ANALYSES:
         raise SpecError("analysis", name, f"one of {', '.join(sorted(ANALYSES))}")
@@ -293,7 +314,12 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         fields = [f.name for f in dataclasses.fields(Design)]
         for k, v in design.items():
             if k not in fields:
-                raise SpecError(f"design.{k}", v, f"one of {', '.join(fields)}")
+                raise SpecError(f"design.{k}", v, f"one of {', '.join(fields)}",
+                                problem="is not a known key")
+            if k in DESIGN_DIMENSIONS and not isinstance(v, str):
+                # as in design files: a bare number could be in any unit
+                raise SpecError(f"design.{k}", v, "a string with a unit, e.g. \"6 in\"",
+                                problem="has the wrong type")
         dims_of = dict(DESIGN_DIMENSIONS)
         grid_fields = tuple(
             f for f in fields if f not in ("placement", "damping", "impact_law")
@@ -318,6 +344,9 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
                     raise SpecError(f"grid.{k}", q, exc.allowed) from None
 
         grid[k] = _axis(f"grid.{k}", v, convert)
+    if math.prod(len(v) for v in grid.values()) > MAX_POINTS:
+        raise SpecError("grid", {k: len(v) for k, v in grid.items()},
+                        f"at most {MAX_POINTS} points in all")
     if an.needs_sigma and "sigma" not in grid:
         raise SpecError("grid.sigma", None, f"present for analysis {name!r}")
     if not an.needs_sigma and "sigma" in grid:
@@ -363,7 +392,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         raise SpecError("execution", ex, "a table")
     for k in ex:
         if k != "block":
-            raise SpecError(f"execution.{k}", ex[k], "block")
+            raise SpecError(f"execution.{k}", ex[k], "the key block", problem="is not a known key")
     block = ex.get("block", 0)
     if isinstance(block, bool) or not isinstance(block, int) or block < 0:
         raise SpecError("execution.block", block, "an integer >= 0 (0: automatic)")
@@ -382,13 +411,23 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         except ParameterError as exc:
             if exc.field in grid:
                 field = f"grid.{exc.field}"
-            elif design is not None and exc.field in design:
+            elif design is not None:
                 field = f"design.{exc.field}"
+            elif exc.field in base:
+                field = f"parameters.{exc.field}"
             else:
                 field = exc.field
             raise SpecError(field, exc.value, exc.allowed) from None
-        except TypeError as exc:  # a [design] table missing a required quantity
-            raise SpecError("design", sorted(design or {}), f"a complete design ({exc})") from None
+        except TypeError as exc:
+            import re
+
+            missing = re.search(r"required (?:positional |keyword-only )?argument: '(\w+)'",
+                                str(exc))
+            if design is not None and missing:
+                raise SpecError(f"design.{missing.group(1)}", None, "given (a required quantity)",
+                                problem="is missing") from None
+            raise SpecError("parameters" if design is None else "design", None, str(exc),
+                            problem="is inconsistent") from None
     for axis_name, axis in grid.items():
         for v in axis:
             kw = dict(base if design is None else design)
@@ -682,7 +721,12 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TimeoutError) as exc:
+            raise SpecError("--scheduler", scheduler,
+                            f"the address of a running dask.distributed scheduler ({exc})",
+                            ) from None
         try:
             yield client.get_executor(pure=False)
         finally:

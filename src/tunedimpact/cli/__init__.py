@@ -7,6 +7,7 @@ file) into a single line on stderr and exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import re
 import sys
 
 from ._app import UserError, app, fail
@@ -23,20 +24,54 @@ from . import study as _study
 __all__ = ["app", "main", "UserError", "fail"]
 
 
+def _user_path(name) -> str:
+    """The path the user gave, without the suffix of our atomic-write temporary files."""
+    text = str(name)
+    text = re.sub(r"\.[A-Za-z0-9_]{6,10}\.tmp$", "", text)  # tempfile.mkstemp(prefix=...)
+    text = re.sub(r"\.[A-Za-z0-9_]{8}\.(png|pdf|svg)$", "", text)
+    return re.sub(r"\.creating$", "", text)
+
+
+def _bad_option(exc, argv: list[str]) -> str:
+    """One line for a value Typer could not parse: option, value and what it must be."""
+    param = exc.param
+    opts = list(getattr(param, "opts", []) or [])
+    name = opts[0] if opts else getattr(param, "name", "argument")
+    value = None
+    for i, a in enumerate(argv):
+        if a in opts and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif any(a.startswith(o + "=") for o in opts):
+            value = a.split("=", 1)[1]
+    text = exc.format_message().lower()
+    want = ("an integer" if "integer" in text else "a number" if "number" in text
+            else "a valid value")
+    helptext = (getattr(param, "help", "") or "").strip().rstrip(".")
+    shown = "" if value is None else f" = {value!r}"
+    return f"{name}{shown} is not valid: must be {want}" + (f" ({helptext})" if helptext else "")
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script."""
+    """Entry point of the console script.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+    """
     from ..model import ParameterError
 
+    args = list(sys.argv[1:] if argv is None else argv)
     try:
-        app(args=argv, standalone_mode=False)
+        app(args=args, standalone_mode=False)
     except (ParameterError, UserError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     except FileNotFoundError as exc:
-        print(f"error: file not found: {exc.filename}", file=sys.stderr)
+        print(f"error: no such file or directory: {_user_path(exc.filename)}", file=sys.stderr)
         raise SystemExit(2) from None
     except OSError as exc:  # unwritable --out, a file where a folder is needed, no scheduler
-        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        where = f": {_user_path(exc.filename)}" if getattr(exc, "filename", None) else ""
         print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
         raise SystemExit(2) from None
     except KeyboardInterrupt:
@@ -48,7 +83,10 @@ def main(argv: list[str] | None = None) -> None:
         if type(exc).__name__ == "Abort":
             raise SystemExit(130) from None
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
-            message = exc.format_message()
+            if type(exc).__name__ == "BadParameter" and getattr(exc, "param", None) is not None:
+                message = _bad_option(exc, args)
+            else:
+                message = exc.format_message()
             if message:  # an empty one follows the help text of a bare `tunedimpact`
                 print(f"error: {message}", file=sys.stderr)
             raise SystemExit(2) from None

@@ -52,6 +52,7 @@ __all__ = [
     "sigma_from_cli",
     "with_parameter_options",
     "make_console",
+    "lazy_progress",
 ]
 
 _PANEL = "Parameters (override the design file)"
@@ -156,6 +157,50 @@ def make_console(*, stderr: bool = False):
     stream = sys.stderr if stderr else sys.stdout
     tty = hasattr(stream, "isatty") and stream.isatty()
     return Console(stderr=stderr, width=None if tty else 160)
+
+
+class lazy_progress:  # noqa: N801 - used like a function in `with`
+    """A Rich progress bar that appears with the first report, not before.
+
+    Input errors are usually found before any work is done; starting the bar lazily keeps
+    such an error the only line on the terminal.
+
+    Parameters
+    ----------
+    description : str
+        Label of the bar.
+    total : int
+        Initial total (updated by each report).
+    console : rich.console.Console
+        Where to draw.
+    """
+
+    def __init__(self, description: str, total: int, console):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+
+        self._bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                             MofNCompleteColumn(), TimeRemainingColumn(), console=console)
+        self._task = self._bar.add_task(description, total=total)
+        self._started = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self._started:
+            self._bar.start()
+            self._started = True
+        self._bar.update(self._task, completed=done, total=total)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._started:
+            self._bar.stop()
 
 
 def with_parameter_options(command):

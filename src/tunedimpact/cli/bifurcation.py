@@ -9,10 +9,10 @@ from typing import Annotated
 import numpy as np
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ._app import UserError, app
 from ._common import (
+    lazy_progress,
     parameters_from_cli,
     with_parameter_options,
 )
@@ -53,6 +53,10 @@ def bifurcation_command(
 
     if points < 1:
         raise UserError(f"--points = {points} is out of range: must be >= 1")
+    from ..model import check_sigma
+
+    check_sigma([sigma_min], positive=True, name="--sigma-min")
+    check_sigma([sigma_max], positive=True, name="--sigma-max")
     if not 0 < sigma_min <= sigma_max:
         raise UserError(f"--sigma-min/--sigma-max = {sigma_min}/{sigma_max}: need "
                         "0 < sigma-min <= sigma-max")
@@ -63,15 +67,11 @@ def bifurcation_command(
     console = Console(stderr=True)
     t0 = time.perf_counter()
     # Each sweep carries its state through σ, so a whole sweep is the unit of progress.
-    with Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TimeRemainingColumn(), console=console, transient=False,
-    ) as bar:
-        nsweeps = 2 if direction == "both" else 1
-        task = bar.add_task("bifurcation sweeps", total=nsweeps)
+    nsweeps = 2 if direction == "both" else 1
+    with lazy_progress("bifurcation sweeps", nsweeps, console) as progress:
         ds = bifurcation_diagram(
             params, sigma, direction, transient, record, lyapunov=not no_lyapunov,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            progress=progress,
         )
     elapsed = time.perf_counter() - t0
     impacts = int(ds["impacts"].sum())

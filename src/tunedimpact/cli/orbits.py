@@ -49,11 +49,17 @@ def orbits_command(
     from ..orbits import bifurcations_dataset, locate_bifurcations, response_curve
 
     params, _design = parameters_from_cli(**inputs)
+    from ..model import check_sigma
+
+    check_sigma([sigma_min], positive=True, name="--sigma-min")
+    check_sigma([sigma_max], positive=True, name="--sigma-max")
     if not (0 < sigma_min < sigma_max) or not math.isfinite(sigma_max):
         raise UserError(f"--sigma-min/--sigma-max: need 0 < min < max (got {sigma_min}, "
                         f"{sigma_max})")
     if points < 2:
         raise UserError(f"--points {points}: need at least 2")
+    if rows < 1:
+        raise UserError(f"--rows = {rows} is out of range: must be >= 1")
     sig = np.linspace(sigma_min, sigma_max, points)
     ds = response_curve(params, sig, period=period)
     recs = locate_bifurcations(params, sig, period=period, curve=ds)

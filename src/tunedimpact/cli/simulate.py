@@ -61,6 +61,8 @@ def simulate_command(
     s = float(sig[0])
     if plot is not None and plot not in _PLOTS:
         raise UserError(f"--plot {plot!r}: must be one of {', '.join(_PLOTS)}")
+    if plot is not None and png.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UserError(f"--png = {str(png)!r}: must end in .png, .pdf or .svg")
     try:
         state = [float(v) for v in initial.split(",")]
     except ValueError:

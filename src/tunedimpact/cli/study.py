@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ._app import app, fail
+from ._common import lazy_progress
 
 
 @app.command("study")
@@ -35,17 +36,9 @@ def study_command(
     s = load_spec(spec)
     console = Console(stderr=True)
     t0 = time.perf_counter()
-    with Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TimeRemainingColumn(), console=console, transient=False,
-    ) as bar:
-        task = bar.add_task(f"{s.analysis}", total=int(__import__("math").prod(s.shape)))
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        with make_executor(workers or None, scheduler) as ex:
-            ds = run_study(s, out, executor=ex, progress=progress, overwrite=overwrite)
+    with lazy_progress(s.analysis, math.prod(s.shape), console) as progress, \
+            make_executor(workers or None, scheduler) as ex:
+        ds = run_study(s, out, executor=ex, progress=progress, overwrite=overwrite)
     failed = int((ds["status"] == 1).sum())
     console.print(
         f"wrote {out}: {int((ds['status'] == 0).sum())} points ok, {failed} failed, "
