@@ -655,7 +655,11 @@ def load_design(path: str | Path) -> DesignFile:
         For malformed TOML, unknown or missing keys, wrong types or invalid values; the
         message names the key (``design.blade_length``) and the file.
     """
+    if not isinstance(path, str | Path):
+        raise ParameterError("path", path, "a file name (str or Path)", problem="has the wrong type")
     p = Path(path)
+    if p.is_dir():
+        raise ParameterError("path", str(p), "a TOML file, not a directory", problem="is not valid")
     text = p.read_bytes()
     try:
         data = tomllib.loads(text.decode("utf-8"))

@@ -45,8 +45,9 @@ def _bad_option(exc, argv: list[str]) -> str:
             value = a.split("=", 1)[1]
     text = exc.format_message().lower()
     want = ("an integer" if "integer" in text else "a number" if "number" in text
-            else "a valid value")
-    helptext = (getattr(param, "help", "") or "").strip().rstrip(".")
+            else "a file, not a directory" if "directory" in text
+            else "an existing file" if "does not exist" in text else "a valid value")
+    helptext = (getattr(param, "help", "") or "").strip().rstrip(".").replace("\\[", "[")
     shown = "" if value is None else f" = {value!r}"
     return f"{name}{shown} is not valid: must be {want}" + (f" ({helptext})" if helptext else "")
 

@@ -332,8 +332,9 @@ def sigma_from_cli(
                 raise ParameterError(option, raw, "finite and >= 0 (σ)")
             out.append(v)
             continue
-        if not _HAS_UNIT.search(text):
-            raise UserError(f"{option} {raw!r}: not a number or a speed with a unit")
+        if not _HAS_UNIT.search(text) or not re.match(r"^[+-]?(\d|\.\d)", text):
+            raise UserError(f"{option} {raw!r}: not a number or a speed with a unit "
+                            "(e.g. 0.33 or '900 rpm')")
         if design is None:
             raise UserError(
                 f"{option} {raw!r}: a speed with a unit needs a physical design "
