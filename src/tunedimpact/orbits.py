@@ -81,12 +81,14 @@ __all__ = [
     "SymmetricOrbit",
     "bifurcating_orbit",
     "bifurcations_dataset",
+    "check_period",
     "follow_branch",
     "locate_bifurcations",
     "orbit_curve",
     "periodic_orbit",
     "response_curve",
     "saltation_matrix",
+    "symmetric_orbit_arrays",
     "symmetric_orbits",
 ]
 
@@ -102,7 +104,18 @@ BIFURCATION_KINDS = (
 _MAX_ZEROS = 64
 
 
-def _check_period(period: Any) -> int:
+def check_period(period: Any) -> int:
+    """Validate the period N of symmetric orbits (flights of N·T/2).
+
+    Parameters
+    ----------
+    period : int
+        Odd N ≥ 1.
+
+    Returns
+    -------
+    int
+    """
     if isinstance(period, bool) or not isinstance(period, int | np.integer):
         raise ParameterError("period", period, "an odd positive integer (N half-periods)")
     n = int(period)
@@ -466,6 +479,42 @@ def _trajectory_dataset(t: np.ndarray, s: np.ndarray, orbit: Orbit) -> xr.Datase
                       attrs=attrs)
 
 
+def symmetric_orbit_arrays(
+    params: Parameters, sigma: Any, forces: Any, period: int = 1, *, stability: bool = True
+) -> dict[str, np.ndarray]:
+    """Every symmetric orbit on a σ × force grid as plain arrays (the fast path).
+
+    The σ-only work (modes, e^{AΔ}, the matching system and its null space) is done once for
+    all force levels; this is what :func:`response_curve` and the peak-response sweeps use.
+
+    Parameters
+    ----------
+    params : Parameters
+        μ > 0 (``params.force`` is ignored).
+    sigma : array_like
+        Rotor speeds σ > 0, shape (K,).
+    forces : array_like
+        Force levels f ≥ 0, shape (F,).
+    period : int
+        Odd N.
+    stability : bool
+        Also compute the Floquet multipliers and ``stable``.
+
+    Returns
+    -------
+    dict of ndarray
+        Arrays of shape (K, F, 2) (two roots per point; NaN where a root does not exist):
+        ``phase``, ``x0``, ``xdot0``, ``ydot0``, ``v`` (ẏ⁻), ``peak_x``, ``peak_y``,
+        ``sign_ok``, ``physical``, ``stable``, ``max_multiplier``, … as in
+        :func:`response_curve`.
+    """
+    params.require_impacting()
+    fs = np.atleast_1d(np.asarray(forces, dtype=float))
+    if fs.ndim != 1 or not np.all(np.isfinite(fs)) or np.any(fs < 0):
+        raise ParameterError("forces", fs.tolist()[:4], "a 1-D array of finite f >= 0")
+    return _evaluate(_batch(params, sigma, check_period(period)), fs, stability=stability)
+
+
 def symmetric_orbits(
     params: Parameters, sigma: Any, period: int = 1, *, force: float | None = None
 ) -> list[SymmetricOrbit] | list[list[SymmetricOrbit]]:
@@ -498,7 +547,7 @@ def symmetric_orbits(
     True
     """
     params.require_impacting()
-    n = _check_period(period)
+    n = check_period(period)
     f = params.force if force is None else check_range("force", force, 0.0)
     scalar = np.ndim(sigma) == 0
     sig = np.atleast_1d(check_sigma(sigma, positive=True)).ravel()
@@ -608,7 +657,7 @@ def response_curve(
     fs = np.atleast_1d(np.asarray(params.force if forces is None else forces, dtype=float))
     for fi in fs:
         check_range("force", fi, 0.0)
-    periods = [_check_period(period)] if np.ndim(period) == 0 else [_check_period(q) for q in period]
+    periods = [check_period(period)] if np.ndim(period) == 0 else [check_period(q) for q in period]
     parts: dict[str, list[np.ndarray]] = {}
     for n in periods:
         b = _batch(params, sig, n)
@@ -740,7 +789,7 @@ def locate_bifurcations(
     """
     from . import linear
 
-    n = _check_period(period)
+    n = check_period(period)
     sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
     if np.any(np.diff(sig) <= 0):
         raise ParameterError("sigma", "grid", "strictly increasing")

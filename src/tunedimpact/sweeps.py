@@ -154,10 +154,9 @@ def _orbit_task(p: Parameters, sig: np.ndarray, forces: np.ndarray, period: int)
     Runs on a worker; everything that depends on σ only is computed once for all forces.
     """
     from .linear import complex_amplitudes
-    from .orbits import _batch, _evaluate
+    from .orbits import symmetric_orbit_arrays
 
-    b = _batch(p, sig, period)
-    out = _evaluate(b, forces, stability=True)
+    out = symmetric_orbit_arrays(p, sig, forces, period, stability=True)
     pk = out["peak_x"]  # (K, F, 2)
     base = out["sign_ok"] & out["stable"]
     periodic = np.where(base, pk, -np.inf).max(axis=-1)
@@ -398,9 +397,9 @@ def peak_response(
     sv = DEFAULT_STICK_VELOCITY if stick_velocity is None else check_range(
         "stick_velocity", stick_velocity, 0.0)
     if method == "orbits":
-        from .orbits import _check_period
+        from .orbits import check_period
 
-        n_per = _check_period(period)
+        n_per = check_period(period)
     if progress is not None and not callable(progress):
         raise ParameterError("progress", progress, "a callable progress(done, total)")
 
@@ -519,7 +518,7 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
         λ in 1/(forcing period T = 2π/(nσ)); NaN if the run has fewer than 3 impacts or
         contains sticking (the map then is not a smooth flight-and-impact product).
     """
-    from .orbits import _flight_model, saltation_matrix
+    from .orbits import saltation_matrix
 
     w = check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
     p, sigma = getattr(run, "parameters", None), getattr(run, "sigma", None)
@@ -528,7 +527,7 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
     k = run.n_impacts
     if k < 3 or run.sticking_intervals.shape[0] > 0:
         return math.nan
-    fm = _flight_model(p, sigma)
+    fm = run.model.flight  # the exact flight the run used
     t = run.impact_time
     s_before = np.concatenate([run.impact_position, run.impact_velocity_before], axis=1)
     phi = fm.transition(np.diff(t))  # (k−1, 4, 4)
