@@ -100,8 +100,9 @@ def plot_fig7(ds: xr.Dataset):
     b.set_title("(b)")
     b.axvline(-1, color="0.6", lw=0.8)
     b.axvline(1, color="0.6", lw=0.8)
+    k, m = int(ds.attrs["period_impacts"]), int(ds.attrs["period_forcing"])
     fig.suptitle(f"σ = {ds.attrs['sigma']:g}: {ds.attrs['steady_state']} "
-                 f"({ds.attrs['period_impacts']} impacts / {ds.attrs['period_forcing']} T)",
+                 f"({k} impact{'s' if k != 1 else ''} per {m} forcing period{'s' if m != 1 else ''})",
                  fontsize=10)
     return fig
 
