@@ -274,6 +274,28 @@ def _reduce(s, keep, n, r):
         r[m + i] = s[n + keep[i]]
 
 
+@nb.njit(cache=True, inline="always")
+def _onto_stop(src, dst, n, j, u, stop_val):
+    """dst = src placed on the stop at rest relative to it: the residual stop-coordinate
+    velocity is removed along the impact direction u (a plastic, momentum-consistent impact)."""
+    vj = src[n + j]
+    for i in range(2 * n):
+        dst[i] = src[i]
+    for i in range(n):
+        dst[n + i] -= vj * u[i]
+    dst[j] = stop_val
+    dst[n + j] = 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _log_segment(seg_t, seg_mode, seg_s, n_seg, t, mode, s):
+    """Record the start of a new piece of motion; returns the new segment count."""
+    seg_t[n_seg] = t
+    seg_mode[n_seg] = mode
+    seg_s[n_seg, :] = s
+    return n_seg + 1
+
+
 @nb.njit(cache=True)
 def _expand(r, keep, n, j, value, s):
     m = keep.shape[0]
@@ -381,19 +403,12 @@ def _run_kernel(
             steps += st + 1
             if code == EXIT_STICK:
                 # At a stop, at rest relative to it, and pushed onto it: hold.
-                vj = s[n + j]
-                for i in range(n):
-                    s[n + i] -= vj * u[i]
-                s[j] = hi if depart == 1 else lo
-                s[n + j] = 0.0
+                _onto_stop(s, s, n, j, u, hi if depart == 1 else lo)
                 mode = depart
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                seg_t[n_seg] = t + toff
-                seg_mode[n_seg] = mode
-                seg_s[n_seg, :] = s
-                n_seg += 1
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
                 continue
             tc = max(tc, t)
             _state_at(lam, vec, harm, const, omega, t, w, tc, s2)
@@ -417,20 +432,13 @@ def _run_kernel(
                 # above ``stick_velocity``). The rest of the chatter sequence is
                 # unresolvable too: end it by holding, as for small rebounds. (Recording a
                 # zero-impulse "impact" here and departing again repeats forever.)
-                for i in range(n):
-                    s2[n + i] -= vj * u[i]
-                s2[j] = stop_val
-                s2[n + j] = 0.0
-                s[:] = s2
+                _onto_stop(s2, s, n, j, u, stop_val)
                 t = tc
                 mode = side
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                seg_t[n_seg] = t + toff
-                seg_mode[n_seg] = mode
-                seg_s[n_seg, :] = s
-                n_seg += 1
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
                 continue
             imp_t[n_imp] = tc + toff
             imp_stop[n_imp] = side
@@ -454,19 +462,14 @@ def _run_kernel(
             vj_after = s[n + j]
             if abs(vj_after) <= stick_velocity:
                 # End of a chatter sequence? Hold if F_c pushes the absorber onto the stop.
-                for i in range(n):
-                    s2[n + i] = s[n + i] - vj_after * u[i]
-                s2[n + j] = 0.0
+                _onto_stop(s, s2, n, j, u, s[j])
                 _reduce(s2, keep, n, r)
                 fc = _held_force(row, fh, fc_up if side == 1 else fc_lo, omega, t, r)
                 if side * fc <= 0.0:
                     s[:] = s2
                     mode = side
                     depart = 0
-            seg_t[n_seg] = t + toff
-            seg_mode[n_seg] = mode
-            seg_s[n_seg, :] = s
-            n_seg += 1
+            n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
         else:
             # ---- held at a stop: follow F_c until it reaches 0 ------------------------
             side = mode
@@ -525,10 +528,7 @@ def _run_kernel(
                 depart = side
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                seg_t[n_seg] = t + toff
-                seg_mode[n_seg] = 0
-                seg_s[n_seg, :] = s
-                n_seg += 1
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, 0, s)
             elif t >= t_end:
                 reason = _R_TEND
                 break
