@@ -1,7 +1,7 @@
 """Benchmark: the full Fig. 11 set (11 curves × 40 forces × 2000 σ) serial vs a 2-worker
 dask.distributed LocalCluster, and simulated bifurcation-diagram throughput (impacts/s).
 
-    python benchmarks/studies.py [--json PATH]
+    python benchmarks/studies.py [--repeat 3] [--json PATH]
 
 Targets (issue 6): Fig. 11 set under 20 s, 2-worker speed-up ≥ 1.7×. Cluster start-up and
 the workers' first (JIT-loading) call are excluded from the timed run: they are paid once
@@ -28,28 +28,36 @@ def _fig11(executor=None):
     return peak_response(params, forces, sigma, "orbits", executor=executor)
 
 
+def _best_of(repeat: int, fn):
+    """Shortest wall time of ``repeat`` calls (timeit's rule: the others measure the
+    machine's noise, not the code) and the last result."""
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the timings to this JSON file")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed runs of each Fig. 11 variant; the shortest counts (default 3)")
     args = ap.parse_args()
 
     _fig11()  # JIT and import warm-up in this process
-    t = time.perf_counter()
-    serial = _fig11()
-    t_serial = time.perf_counter() - t
-    print(f"Fig. 11 set (11 curves x 40 forces x 2000 sigma), serial: {t_serial:.2f} s")
+    t_serial, serial = _best_of(args.repeat, _fig11)
+    print(f"Fig. 11 set (11 curves x 40 forces x 2000 sigma), serial: {t_serial:.2f} s "
+          f"(best of {args.repeat})")
 
-    from distributed import Client, LocalCluster
+    from tunedimpact.study import make_executor
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        ex = client.get_executor(pure=False)
+    with make_executor(workers=2) as ex:  # the embedded cluster a study gets
         _fig11(ex)  # warm the workers
-        t = time.perf_counter()
-        par = _fig11(ex)
-        t_par = time.perf_counter() - t
+        t_par, par = _best_of(args.repeat, lambda: _fig11(ex))
     same = serial.identical(par)
-    print(f"Fig. 11 set, 2 workers (LocalCluster): {t_par:.2f} s; speed-up "
+    print(f"Fig. 11 set, 2 workers (embedded LocalCluster): {t_par:.2f} s; speed-up "
           f"{t_serial / t_par:.2f}x; identical to serial: {same}")
 
     p = Parameters(restitution=0.8, force=0.005)

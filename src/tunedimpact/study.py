@@ -732,10 +732,29 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
         finally:
             client.close()
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    with dask.config.set(LOCAL_CLUSTER_CONFIG), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                         dashboard_address=None) as cluster, Client(cluster) as client:
         yield client.get_executor(pure=False)
+
+
+#: Settings of the embedded cluster, made for CPU-bound studies that fill every core. Its
+#: default housekeeping (the statistical profiler sampling each task's stack every 10 ms,
+#: the event-loop watchdog every 20 ms, memory monitors every 100 ms, work stealing every
+#: 100 ms, the system monitor every 500 ms) costs an idle 2-worker cluster 16 % of a core
+#: here, taken straight from the tasks; with these settings it costs 3 %. There is no
+#: dashboard to show profiles, and memory is still watched (every second). A cluster given
+#: with ``--scheduler`` keeps its own configuration.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 
 
 # -- built-in analyses -------------------------------------------------------------------
