@@ -11,7 +11,8 @@ errors), and the largest difference before that point is reported.
 
 Usage::
 
-    python benchmarks/simulate.py [--impacts 1000000] [--baseline-impacts 300] [--json out.json]
+    python benchmarks/simulate.py [--impacts 1000000] [--baseline-impacts 300] [--repeat 3]
+                                   [--json out.json]
 """
 
 from __future__ import annotations
@@ -71,19 +72,23 @@ def baseline(system: LinearSystem, s0, n_impacts: int, rtol=1e-10, atol=1e-12):
     return np.array(times), np.array(stops)
 
 
-def run_case(name: str, sigma: float, n_ours: int, n_base: int) -> dict:
+def run_case(name: str, sigma: float, n_ours: int, n_base: int, repeat: int = 3) -> dict:
     p = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
                    restitution=0.8, force=0.005)
     system = LinearSystem.from_parameters(p, sigma)
     model = HybridModel.build(system)
     s0 = np.array([0.0, 0.0, 0.0, 0.0])
     simulate(model, None, s0, max_impacts=100)  # compile / load the cached kernels
-    tic = time.perf_counter()
-    ours = simulate(model, None, s0, max_impacts=n_ours)
-    t_ours = time.perf_counter() - tic
-    tic = time.perf_counter()
-    bt, bs = baseline(system, s0, n_base)
-    t_base = time.perf_counter() - tic
+    # Best of ``repeat`` runs for both (timeit's rule: the slower runs measure the machine's
+    # noise, which on this shared 2-core VM reaches ±20 %).
+    t_ours = t_base = np.inf
+    for _ in range(repeat):
+        tic = time.perf_counter()
+        ours = simulate(model, None, s0, max_impacts=n_ours)
+        t_ours = min(t_ours, time.perf_counter() - tic)
+        tic = time.perf_counter()
+        bt, bs = baseline(system, s0, n_base)
+        t_base = min(t_base, time.perf_counter() - tic)
     m = min(len(bt), ours.n_impacts)
     dt = np.abs(bt[:m] - ours.impact_time[:m])
     bad = np.flatnonzero((dt > SEPARATION) | (bs[:m] != ours.impact_stop[:m]))
@@ -112,10 +117,12 @@ def main() -> None:
     ap.add_argument("--impacts", type=int, default=1_000_000, help="impacts for ours")
     ap.add_argument("--baseline-impacts", type=int, default=300, help="impacts for solve_ivp")
     ap.add_argument("--json", default=None, help="write the results as a JSON list")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed runs of each side; the shortest counts (default 3)")
     args = ap.parse_args()
     results = []
     for name, sigma in (("fig8_sigma0.33", 0.33), ("fig10_sigma0.343", 0.343)):
-        r = run_case(name, sigma, args.impacts, args.baseline_impacts)
+        r = run_case(name, sigma, args.impacts, args.baseline_impacts, args.repeat)
         results.append(r)
         sep = (f"the runs separate at impact {r['separated_at']} (chaos/near-grazing "
                f"amplifies the baseline's tolerance)" if r["separated_at"] is not None

@@ -43,7 +43,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the timings to this JSON file")
     ap.add_argument("--repeat", type=int, default=3,
-                    help="timed runs of each Fig. 11 variant; the shortest counts (default 3)")
+                    help="timed runs of each measurement; the shortest counts (default 3)")
     args = ap.parse_args()
 
     _fig11()  # JIT and import warm-up in this process
@@ -62,9 +62,8 @@ def main() -> None:
 
     p = Parameters(restitution=0.8, force=0.005)
     bifurcation_diagram(p, [0.34], "up", 100, 20)  # warm-up
-    t = time.perf_counter()
-    ds = bifurcation_diagram(p, np.linspace(0.33, 0.35, 21), "both", 2000, 200)
-    t_bif = time.perf_counter() - t
+    t_bif, ds = _best_of(args.repeat, lambda: bifurcation_diagram(
+        p, np.linspace(0.33, 0.35, 21), "both", 2000, 200))
     impacts = int(ds["impacts"].sum())
     rate = impacts / t_bif
     print(f"bifurcation diagram (2 x 21 sigma, 2000 + 200 impacts each, Lyapunov on): "

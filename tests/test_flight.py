@@ -126,3 +126,49 @@ def test_departure_rules():
     d2 = np.array([-0.5j, 0.5j])  # q = sin τ
     res = first_crossing(d2, lam, 0j, 1.0, 1.0, 0.0, 20.0, upper=1.0, depart=1)
     assert res.code == EXIT_UPPER and res.time == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(amp=st.floats(0.2, 2.0), w=st.floats(0.3, 3.0), u=st.floats(-0.95, 0.95),
+       start=st.floats(0.01, 0.9))
+def test_transversal_crossing_closed_form(amp, w, u, start):
+    # q = amp sin(wτ) rises from −amp at τ = −π/2w; it first reaches amp·u at asin(u)/w.
+    lam = np.array([1j * w, -1j * w])
+    t_root = math.asin(u) / w
+    t0 = (-math.pi / 2 + start * (math.asin(u) + math.pi / 2)) / w
+    d = np.array([-0.5j * amp, 0.5j * amp]) * np.exp(lam * t0)  # referred to τ₀
+    res = first_crossing(d, lam, 0j, w, 0.0, t0, t0 + 50.0, lower=-amp - 1.0, upper=amp * u)
+    assert res.code == EXIT_UPPER
+    assert abs(res.time - t_root) < 1e-12
+    assert res.steps <= 12
+
+
+def _harmonic_derivatives(a1, w1, a2, w2, t, order):
+    """q⁽ᵏ⁾(t), k < order, of q = a1 sin(w1 τ) + a2 cos(w2 τ), and the bound of q⁽ᵒʳᵈᵉʳ⁾."""
+    der = np.array([a1 * w1**k * math.sin(w1 * t + k * math.pi / 2)
+                    + a2 * w2**k * math.cos(w2 * t + k * math.pi / 2) for k in range(order)])
+    return der, abs(a1) * w1**order + abs(a2) * w2**order
+
+
+@settings(max_examples=200, deadline=None)
+@given(a1=st.floats(0.1, 2.0), w1=st.floats(0.3, 3.0), a2=st.floats(0.0, 1.0),
+       w2=st.floats(0.3, 5.0), t=st.floats(0.0, 10.0), target=st.floats(-2.5, 2.5))
+def test_monotone_bracket_certificate_is_true(a1, w1, a2, w2, t, target):
+    # Whenever the bracket is certified, q must move monotonically to the target and past
+    # it within [t, t + H] (checked by dense sampling of the exact q and q′).
+    from tunedimpact.flight import _ORDER, _monotone_bracket
+
+    der, bm = _harmonic_derivatives(a1, w1, a2, w2, t, _ORDER)
+    sgn = 1.0 if der[1] > 0 else -1.0
+    h, hc = _monotone_bracket(der, bm, target, sgn, 1e-13, 1e-13, 20.0, np.empty(_ORDER))
+    if hc == 0.0:
+        return
+    s = np.linspace(0.0, hc, 4001)
+    q = a1 * np.sin(w1 * (t + s)) + a2 * np.cos(w2 * (t + s))
+    q1 = a1 * w1 * np.cos(w1 * (t + s)) - a2 * w2 * np.sin(w2 * (t + s))
+    assert np.all(sgn * q1 > 0.0)
+    assert sgn * (target - q[0]) > 0.0 and sgn * (q[-1] - target) > 0.0
+    # The estimate h (root of the Taylor polynomial) is off by at most the margin H − h
+    # that the certificate added for the remainder, up to the sampling resolution.
+    root = s[np.argmax(sgn * (q - target) >= 0.0)]
+    assert 0.0 < h <= hc and abs(root - h) <= 2.0 * (hc - h) + hc / 4000

@@ -35,8 +35,13 @@ step h* can never jump over a crossing, however close two crossings are and howe
 grazing the trajectory passes. Away from the stops a longer step is taken where it can be proven safe: the order-8 Taylor
 enclosure q(t+s) ∈ P₇(s) ± B₈s⁸/8! is checked on [t, t+h] through its Bernstein
 coefficients (all strictly inside (lo, hi) ⇒ no crossing in [t, t+h]); a step is the
-larger of the certified ones. Approaching a transversal crossing the steps behave like
-Newton's method from the safe side (quadratic convergence); once the gap is below a
+larger of the certified ones. Heading for a stop, the crossing is bracketed instead: the
+root h* of the Taylor polynomial is found without exponentials, and two Bernstein
+enclosures on [t, t+H], H slightly past h*, prove that q′ keeps the sign of the approach and
+that q(t+H) is beyond the stop — so the gap has exactly one zero there, which Newton's method
+on the exact closed form then finds (usually two evaluations). Where that cannot be proven
+(a near graze) the safe steps go on: approaching a transversal crossing they behave like
+Newton's method from the safe side (quadratic convergence), and once the gap is below a
 round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
 graze costs O(log(1/g_min)) steps, and every flight has a hard step limit, so the search
 always ends. When a flight starts *at* a stop (after an impact, or at release from
@@ -455,6 +460,22 @@ def _eval(d, lam, p, omega, c, t0, t, order):
 
 
 @nb.njit(cache=True, inline="always")
+def _value_rate(d, lam, p, omega, c, t0, t):
+    """q(t) and q′(t)."""
+    acc = c
+    acc1 = 0.0
+    dt = t - t0
+    for k in range(d.shape[0]):
+        z = d[k] * np.exp(lam[k] * dt)
+        acc += z.real
+        acc1 += (lam[k] * z).real
+    zp = p * np.exp(1j * omega * t)
+    acc += zp.real
+    acc1 -= omega * zp.imag
+    return acc, acc1
+
+
+@nb.njit(cache=True, inline="always")
 def _bound(dabs, lam, pabs, omega, t0, t, order, hcap):
     """B_order over [t, t + hcap]: Σ|d||λ|^m e^{Re λ (t−t0)} (growth-safe) + |p| ω^m."""
     b = pabs * omega**order
@@ -609,6 +630,82 @@ def _bernstein_step(der, bm, c, gmin, lo, hi, margin, hcap, hfloor, work):
             return h
         h *= 0.6
     return 0.0
+
+
+# Degree-(M−1) conversion for the enclosure of q′ (its Taylor polynomial has degree M−2).
+_BERN_D = _bernstein_matrix(_ORDER - 1)
+
+
+@nb.njit(cache=True, inline="always")
+def _taylor(der, h):
+    """P(h) = Σ_{k<M} q⁽ᵏ⁾ hᵏ/k! and P′(h) (Horner)."""
+    acc = der[_ORDER - 1] * _INV_FACT[_ORDER - 1]
+    acc1 = 0.0
+    for k in range(_ORDER - 2, -1, -1):
+        acc1 = acc1 * h + acc
+        acc = acc * h + der[k] * _INV_FACT[k]
+    return acc, acc1
+
+
+@nb.njit(cache=True)
+def _monotone_bracket(der, bm, target, sgn, gtol, dtol, hmax, work):
+    """Certify that q reaches ``target`` exactly once in (t, t+H], monotonically.
+
+    ``sgn`` = +1 if q rises towards the target (the upper stop), −1 if it falls. From the
+    Taylor data at t (der, |q⁽ᴹ⁾| ≤ bm) the root h* of P(h) = target is found by Newton's
+    method on the polynomial (no exponentials). It is certified with H = h* + δ by two
+    enclosures: sgn·q′ > 0 on [t, t+H] (the degree-(M−2) Taylor polynomial of q′ in the
+    Bernstein basis, remainder bm sᴹ⁻¹/(M−1)!) and sgn·(q(t+H) − target) > 0 (P(H) beyond
+    the target by more than the remainder bm Hᴹ/M!). Then the gap falls strictly from
+    g(t) > 0 to g(t+H) < 0: it has exactly one zero there, and none of the opposite stop
+    (q only moves away from it). Returns (h*, H), or (0, 0) if not certified.
+    """
+    g0 = sgn * (target - der[0])
+    rate0 = sgn * der[1]
+    if g0 <= 0.0 or rate0 <= 0.0:
+        return 0.0, 0.0
+    h = g0 / rate0
+    if h > hmax:
+        return 0.0, 0.0
+    slope = rate0
+    for _ in range(12):
+        pv, pd = _taylor(der, h)
+        slope = sgn * pd
+        if slope <= 0.0:
+            return 0.0, 0.0
+        dh = sgn * (pv - target) / slope
+        h -= dh
+        if not (0.0 < h < hmax):
+            return 0.0, 0.0
+        if abs(dh) <= 1e-15 * h:
+            break
+    mm = _ORDER
+    # Past the root by twice what the remainder and round-off can move P.
+    r = bm * h**mm * _INV_FACT[mm]
+    hc = h + 2.0 * (r + gtol) / slope + 4e-16 * h
+    if hc > hmax:
+        return 0.0, 0.0
+    pv, pd = _taylor(der, hc)
+    if not (sgn * (pv - target) - bm * hc**mm * _INV_FACT[mm] > gtol):
+        return 0.0, 0.0
+    # sgn·q′(t+s) on [0, hc]: coefficients of its Taylor polynomial in s/hc, then Bernstein.
+    hk = 1.0
+    scale = 0.0
+    for k in range(mm - 1):
+        work[k] = sgn * der[k + 1] * hk * _INV_FACT[k]
+        scale += abs(work[k])
+        hk *= hc
+    rd = bm * hk * _INV_FACT[mm - 1]
+    tol = dtol + 4e-16 * scale
+    for i in range(mm):
+        b = 0.0
+        for k in range(min(i + 1, mm - 1)):
+            b += _BERN_D[i, k] * work[k]
+        if i == mm - 1:
+            b -= rd
+        if not b > tol:
+            return 0.0, 0.0
+    return h, hc
 
 
 @nb.njit(cache=True, inline="always")
@@ -822,6 +919,43 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
                 return t, EXIT_LOWER, steps
             h_lo = _safe_step(g_lo, q1, b2)
         h = min(h_hi, h_lo)
+        # Heading for a stop with the crossing within the Taylor polynomial's reach: certify
+        # a monotone bracket and finish with Newton's method on the exact closed form (two
+        # or three evaluations instead of the safe side's quadratic approach).
+        if q1 != 0.0 and (has_hi if q1 > 0.0 else has_lo):
+            sg = 1.0 if q1 > 0.0 else -1.0
+            gg = g_hi if q1 > 0.0 else g_lo
+            h0 = 1.5 * gg / abs(q1)
+            x8 = h0 * h0
+            x8 *= x8
+            x8 *= x8
+            if h0 > h and bm * x8 * _INV_FACT[_ORDER] <= 0.25 * gg:
+                stop = hi if q1 > 0.0 else lo
+                hs, hc = _monotone_bracket(der, bm, stop - c, sg, gtol,
+                                           1e-13 + 8e-16 * m1, tmax - t, work)
+                if hc > 0.0:
+                    a = t
+                    b = t + hc
+                    x = t + hs
+                    for _ in range(8):
+                        steps += 1
+                        qx, qx1 = _value_rate(d, lam, p, omega, c, t0, x)
+                        fx = sg * (qx - stop)  # < 0 before the crossing
+                        if fx < 0.0:
+                            a = x
+                        else:
+                            b = x
+                        xn = x - (qx - stop) / qx1 if sg * qx1 > 0.0 else 0.5 * (a + b)
+                        dx = xn - x
+                        # Done when the gap is at its round-off floor, or when this Newton
+                        # step's own error (≤ B₂ dx²/2|q′|) is below the time resolution.
+                        if (abs(fx) <= gtol or xn == x
+                                or b2 * dx * dx <= 2e-16 * abs(qx1) * (1.0 + abs(x))):
+                            # Last Newton step, kept inside the certified bracket.
+                            x = min(max(xn, a), b)
+                            break
+                        x = xn if a < xn < b else 0.5 * (a + b)
+                    return x, (EXIT_UPPER if sg > 0.0 else EXIT_LOWER), steps
         # The order-M Taylor enclosure q ∈ P_{M−1} ± B_M s^M/M!, certified on [t, t+H] by
         # its Bernstein coefficients: away from the stops it steps much further than the
         # quadratic/cubic bounds (a near graze costs a few steps instead of a dozen).

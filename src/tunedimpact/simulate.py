@@ -241,11 +241,16 @@ def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # numba kernels
 # ---------------------------------------------------------------------------------------
 @nb.njit(cache=True)
-def _coeffs(vinv, harm, const, omega, t, s, w):
-    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight through (t, s)."""
+def _coeffs(vinv, harm, const, omega, t, s, half, w):
+    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight through (t, s).
+
+    Only the entries ``half`` are computed: the others are their complex conjugates and
+    are never read (see :func:`_conjugate_halves`).
+    """
     ph = np.exp(1j * omega * t)
     n2 = s.shape[0]
-    for k in range(n2):
+    for kh in range(half.shape[0]):
+        k = half[kh]
         acc = 0j
         for i in range(n2):
             acc += vinv[k, i] * (s[i] - ((harm[i] * ph).real + const[i]))
@@ -253,15 +258,16 @@ def _coeffs(vinv, harm, const, omega, t, s, w):
 
 
 @nb.njit(cache=True)
-def _state_at(lam, vec, harm, const, omega, t0, w, t, out):
-    """out = s(t) of the flight with coefficients w referred to t0."""
+def _state_at(lam, vec, harm, const, omega, t0, w, t, half, half_w, out):
+    """out = s(t) of the flight with coefficients w referred to t0 (one term per pair)."""
     n2 = out.shape[0]
     dt = t - t0
     ph = np.exp(1j * omega * t)
     for i in range(n2):
         out[i] = (harm[i] * ph).real + const[i]
-    for k in range(n2):
-        ek = w[k] * np.exp(lam[k] * dt)
+    for kh in range(half.shape[0]):
+        k = half[kh]
+        ek = half_w[kh] * w[k] * np.exp(lam[k] * dt)
         for i in range(n2):
             out[i] += (vec[i, k] * ek).real
 
@@ -391,7 +397,7 @@ def _run_kernel(
             t_last -= t_shift
         if mode == 0:
             # ---- free flight ----------------------------------------------------------
-            _coeffs(vinv, harm, const, omega, t, s, w)
+            _coeffs(vinv, harm, const, omega, t, s, half, w)
             for k in range(nh):
                 d[k] = half_w[k] * vec[j, half[k]] * w[half[k]]
             # A finite search window keeps the growth allowance of the derivative bound
@@ -411,7 +417,7 @@ def _run_kernel(
                 n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
                 continue
             tc = max(tc, t)
-            _state_at(lam, vec, harm, const, omega, t, w, tc, s2)
+            _state_at(lam, vec, harm, const, omega, t, w, tc, half, half_w, s2)
             if code == EXIT_NONE and tc >= t_end:
                 s[:] = s2
                 t = tc
@@ -478,7 +484,7 @@ def _run_kernel(
             cf = c_up if side == 1 else c_lo
             _reduce(s, keep, n, r)
             if m2 > 0:
-                _coeffs(vi_r, s_r, sc, omega, t, r, wr)
+                _coeffs(vi_r, s_r, sc, omega, t, r, half_r, wr)
             for k in range(nhr):
                 dr[k] = half_rw[k] * row_v[half_r[k]] * wr[half_r[k]]
             fnow = (p_f * np.exp(1j * omega * t)).real + cf
@@ -520,7 +526,7 @@ def _run_kernel(
                 elif code == EXIT_UPPER or code == EXIT_LOWER:
                     release = True
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, r2)
+                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, half_r, half_rw, r2)
             _expand(r2, keep, n, j, stop_val, s)
             t = tc
             if release:
@@ -543,7 +549,7 @@ def _run_kernel(
 def _dense_kernel(
     times, seg_t, seg_mode, seg_s,
     lam, vec, vinv, harm, const, omega, j, lo, hi,
-    lam_r, v_r, vi_r, s_r, sc_up, sc_lo, keep, out,
+    lam_r, v_r, vi_r, s_r, sc_up, sc_lo, keep, half, half_w, half_r, half_rw, out,
 ):
     """Exact states at sorted ``times`` from the segment log (free or held segments)."""
     n2 = seg_s.shape[1]
@@ -565,16 +571,17 @@ def _dense_kernel(
             cur = k
             row_s[:] = seg_s[k, :]
             if seg_mode[k] == 0:
-                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, w)
+                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w)
             elif m2 > 0:
                 _reduce(row_s, keep, n, r)
-                _coeffs(vi_r, s_r, sc_up if seg_mode[k] == 1 else sc_lo, omega, seg_t[k], r, wr)
+                _coeffs(vi_r, s_r, sc_up if seg_mode[k] == 1 else sc_lo, omega, seg_t[k], r, half_r,
+                        wr)
         if seg_mode[k] == 0:
-            _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, out[i])
+            _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, half, half_w, out[i])
         else:
             sc = sc_up if seg_mode[k] == 1 else sc_lo
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, seg_t[k], wr, t, r2)
+                _state_at(lam_r, v_r, s_r, sc, omega, seg_t[k], wr, t, half_r, half_rw, r2)
             _expand(r2, keep, n, j, hi if seg_mode[k] == 1 else lo, out[i])
 
 
@@ -721,7 +728,7 @@ class Simulation:
         _dense_kernel(
             np.ascontiguousarray(flat[order]), self.segment_time, self.segment_mode,
             self.segment_state, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8],
-            a[11], a[12], a[13], a[14], a[15], a[16], a[17], out,
+            a[11], a[12], a[13], a[14], a[15], a[16], a[17], a[26], a[27], a[28], a[29], out,
         )
         res = np.empty_like(out)
         res[order] = out
