@@ -741,14 +741,26 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
         yield client.get_executor(pure=False)
 
 
-#: Settings of the embedded cluster, made for CPU-bound studies that fill every core. Its
-#: default housekeeping (the statistical profiler sampling each task's stack every 10 ms,
-#: the event-loop watchdog every 20 ms, memory monitors every 100 ms, work stealing every
-#: 100 ms, the system monitor every 500 ms) costs an idle 2-worker cluster 16 % of a core
-#: here, taken straight from the tasks; with these settings it costs 3 %. There is no
-#: dashboard to show profiles, and memory is still watched (every second). A cluster given
-#: with ``--scheduler`` keeps its own configuration.
+#: Settings of the embedded cluster, made for CPU-bound studies that fill every core.
+#:
+#: * Dask starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (so that long-lived data
+#:   workers hand freed memory back to the OS). For our tasks — NumPy temporaries of
+#:   10–100 kB, allocated and freed thousands of times — that turns each free into pages
+#:   returned and each allocation into page faults: measured on a Fig. 11 orbit task,
+#:   8,600 minor faults instead of 2,400 and 20–35 % more time than the same call in a plain
+#:   process. The workers here get glibc's own (adaptive) thresholds and the thread-count
+#:   variables Dask sets anyway; the fault count and the time then match a plain process.
+#: * The default housekeeping (statistical profiler sampling every task's stack each 10 ms,
+#:   event-loop watchdog every 20 ms, memory monitors and work stealing every 100 ms, system
+#:   monitor every 500 ms) costs an idle 2-worker cluster 16 % of a core here; with these
+#:   settings 3 %. There is no dashboard to show profiles, and memory is still watched
+#:   (every second).
+#:
+#: A cluster given with ``--scheduler`` keeps its own configuration.
 LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ": {
+        "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1,
+    },
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",

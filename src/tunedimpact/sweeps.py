@@ -79,9 +79,12 @@ LOCKED_DAMPING = 1e-3
 PEAK_METHODS = ("orbits", "simulation")
 DIRECTIONS = ("up", "down", "both")
 
-# σ points per orbit task: large enough that NumPy vectorisation dominates the per-task
-# overhead, small enough that a Fig. 11 curve (≥ 2000 σ) splits into several tasks.
-_ORBIT_CHUNK = 250
+# σ points per orbit task: large enough that the per-task cost of a distributed executor is
+# small against the task (Dask's scheduler and client spend ≈ 8 ms of CPU per task here,
+# taken from the same cores the workers run on: 500 σ gives 44 tasks for the Fig. 11 set
+# and a 2-worker time of 3.9–4.0 s against 4.1–4.3 s with 250 σ; serially the two are
+# equal), small enough that a Fig. 11 curve (≥ 2000 σ) still splits into several tasks.
+_ORBIT_CHUNK = 500
 
 
 # ---------------------------------------------------------------------------------------
@@ -338,7 +341,7 @@ def peak_response(
         the stable-and-physical one). ``"simulation"``: simulated up and down sweeps with the
         state carried from σ to σ (``x_max_simulated``: the model's actual motion; much slower).
     executor : concurrent.futures.Executor, optional
-        Runs the tasks (σ chunks of 250 speeds per case for ``"orbits"``; one sweep per
+        Runs the tasks (σ chunks of 500 speeds per case for ``"orbits"``; one sweep per
         case, force and direction for ``"simulation"``), e.g. ``Client.get_executor()`` of
         dask.distributed. ``None``: serially. Results do not depend on the executor.
     locked_damping : float
