@@ -152,14 +152,23 @@ def _study_spec(**changes):
     return spec
 
 
+def _worker_malloc_env(_):
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")
+
+
 def test_peak_response_study_serial_equals_two_worker_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("distributed")
+    from tunedimpact.study import make_executor
+
     spec = parse_spec(_study_spec())
     serial = run_study(spec, tmp_path / "s.zarr")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        par = run_study(spec, tmp_path / "p.zarr", executor=client.get_executor(pure=False))
+    # The embedded 2-worker LocalCluster exactly as a study gets it.
+    with make_executor(workers=2) as ex:
+        par = run_study(spec, tmp_path / "p.zarr", executor=ex)
+        # Its workers run with glibc's own malloc thresholds (see LOCAL_CLUSTER_CONFIG).
+        assert set(ex.map(_worker_malloc_env, range(4))) == {(None, "1")}
     assert serial.identical(par)
     assert (serial["status"] == 0).all()
     direct = peak_response(Parameters(restitution=0.7, tuning=3.007, **BASE),
