@@ -39,8 +39,8 @@ larger of the certified ones. Heading for a stop, the crossing is bracketed inst
 root h* of the Taylor polynomial is found without exponentials, and two Bernstein
 enclosures on [t, t+H], H slightly past h*, prove that q′ keeps the sign of the approach and
 that q(t+H) is beyond the stop — so the gap has exactly one zero there, which Newton's method
-on the exact closed form then finds (usually two evaluations). Where that cannot be proven
-(a near graze) the safe steps go on: approaching a transversal crossing they behave like
+on the exact closed form then finds (usually one evaluation and a final Newton step).
+Where that cannot be proven (a near graze) the safe steps go on: approaching a transversal crossing they behave like
 Newton's method from the safe side (quadratic convergence), and once the gap is below a
 round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
 graze costs O(log(1/g_min)) steps, and every flight has a hard step limit, so the search
@@ -945,7 +945,12 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
                             a = x
                         else:
                             b = x
-                        xn = x - (qx - stop) / qx1 if sg * qx1 > 0.0 else 0.5 * (a + b)
+                        if sg * qx1 > 0.0:
+                            xn = x - (qx - stop) / qx1
+                        elif abs(fx) <= gtol:
+                            xn = x  # slope lost to round-off right at the crossing
+                        else:
+                            xn = 0.5 * (a + b)
                         dx = xn - x
                         # Done when the gap is at its round-off floor, or when this Newton
                         # step's own error (≤ B₂ dx²/2|q′|) is below the time resolution.
