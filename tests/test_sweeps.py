@@ -158,17 +158,23 @@ def _worker_malloc_env(_):
     return os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")
 
 
-def test_peak_response_study_serial_equals_two_worker_cluster(tmp_path):
+def test_peak_response_study_serial_equals_two_worker_cluster(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
+    import os
+
     from tunedimpact.study import make_executor
 
     spec = parse_spec(_study_spec())
     serial = run_study(spec, tmp_path / "s.zarr")
+    # As left behind by any earlier default LocalCluster in this process (its nannies write
+    # Dask's pre-spawn variables into os.environ).
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
     # The embedded 2-worker LocalCluster exactly as a study gets it.
     with make_executor(workers=2) as ex:
         par = run_study(spec, tmp_path / "p.zarr", executor=ex)
         # Its workers run with glibc's own malloc thresholds (see LOCAL_CLUSTER_CONFIG).
         assert set(ex.map(_worker_malloc_env, range(4))) == {(None, "1")}
+    assert os.environ["MALLOC_TRIM_THRESHOLD_"] == "65536"  # this process's env restored
     assert serial.identical(par)
     assert (serial["status"] == 0).all()
     direct = peak_response(Parameters(restitution=0.7, tuning=3.007, **BASE),

@@ -735,10 +735,29 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     import dask
 
     n = workers or os.cpu_count() or 1
-    with dask.config.set(LOCAL_CLUSTER_CONFIG), \
-            LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                         dashboard_address=None) as cluster, Client(cluster) as client:
-        yield client.get_executor(pure=False)
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        # The worker processes inherit this process's environment when they are spawned, and
+        # every earlier LocalCluster's nannies have written Dask's default pre-spawn variables
+        # into it (``os.environ.update``), so the config alone does not keep them out.
+        with _environ_without(_WORKER_ENV_DROP):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        with cluster, Client(cluster) as client:
+            yield client.get_executor(pure=False)
+
+
+#: Variables the embedded cluster's workers are started without (see LOCAL_CLUSTER_CONFIG).
+_WORKER_ENV_DROP = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+@contextmanager
+def _environ_without(names):
+    """``os.environ`` without ``names`` inside the block; restored as it was afterwards."""
+    saved = {k: os.environ.pop(k) for k in names if k in os.environ}
+    try:
+        yield
+    finally:
+        os.environ.update(saved)
 
 
 #: Settings of the embedded cluster, made for CPU-bound studies that fill every core.
