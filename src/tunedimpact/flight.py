@@ -40,9 +40,9 @@ root h* of the Taylor polynomial is found without exponentials, and two Bernstei
 enclosures on [t, t+H], H slightly past h*, prove that q′ keeps the sign of the approach and
 that q(t+H) is beyond the stop — so the gap has exactly one zero there, which Newton's method
 on the exact closed form then finds (usually one evaluation and a final Newton step).
-Where that cannot be proven (a near graze) the safe steps go on: approaching a transversal crossing they behave like
-Newton's method from the safe side (quadratic convergence), and once the gap is below a
-round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
+Where that cannot be proven (a near graze) the safe steps go on: approaching a transversal
+crossing they behave like Newton's method from the safe side (quadratic convergence), and
+once the gap is below a round-off-level tolerance one Newton step places the crossing to ~1e-15 in time. A near
 graze costs O(log(1/g_min)) steps, and every flight has a hard step limit, so the search
 always ends. When a flight starts *at* a stop (after an impact, or at release from
 sticking) the first non-vanishing derivative of the gap (g', g'' or g''') with the next
@@ -708,6 +708,37 @@ def _monotone_bracket(der, bm, target, sgn, gtol, dtol, hmax, work):
     return h, hc
 
 
+@nb.njit(cache=True)
+def _newton_in_bracket(d, lam, p, omega, c, t0, stop, sg, a, b, x, gtol, b2):
+    """The single crossing of ``stop`` in a certified monotone bracket [a, b], from x.
+
+    Newton's method on the exact closed form, kept inside the bracket (bisection if a step
+    leaves it); sg·(q − stop) < 0 left of the crossing. Ends when the gap is at its
+    round-off floor ``gtol`` or when the step's own error (≤ B₂ dx²/2|q′|) is below the
+    time resolution, with that last step taken. Returns (time, evaluations).
+    """
+    ev = 0
+    for _ in range(8):
+        ev += 1
+        qx, qx1 = _value_rate(d, lam, p, omega, c, t0, x)
+        fx = sg * (qx - stop)
+        if fx < 0.0:
+            a = x
+        else:
+            b = x
+        if sg * qx1 > 0.0:
+            xn = x - (qx - stop) / qx1
+        elif abs(fx) <= gtol:
+            xn = x  # slope lost to round-off right at the crossing
+        else:
+            xn = 0.5 * (a + b)
+        dx = xn - x
+        if abs(fx) <= gtol or xn == x or b2 * dx * dx <= 2e-16 * abs(qx1) * (1.0 + abs(x)):
+            return min(max(xn, a), b), ev
+        x = xn if a < xn < b else 0.5 * (a + b)
+    return x, ev
+
+
 @nb.njit(cache=True, inline="always")
 def _newton(g, rate, gtol, b2):
     """Final Newton step g/rate onto a stop, never backwards and never beyond the span in
@@ -920,8 +951,8 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
             h_lo = _safe_step(g_lo, q1, b2)
         h = min(h_hi, h_lo)
         # Heading for a stop with the crossing within the Taylor polynomial's reach: certify
-        # a monotone bracket and finish with Newton's method on the exact closed form (two
-        # or three evaluations instead of the safe side's quadratic approach).
+        # a monotone bracket and finish with Newton's method on the exact closed form (one
+        # or two evaluations instead of the safe side's quadratic approach).
         if q1 != 0.0 and (has_hi if q1 > 0.0 else has_lo):
             sg = 1.0 if q1 > 0.0 else -1.0
             gg = g_hi if q1 > 0.0 else g_lo
@@ -934,32 +965,9 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
                 hs, hc = _monotone_bracket(der, bm, stop - c, sg, gtol,
                                            1e-13 + 8e-16 * m1, tmax - t, work)
                 if hc > 0.0:
-                    a = t
-                    b = t + hc
-                    x = t + hs
-                    for _ in range(8):
-                        steps += 1
-                        qx, qx1 = _value_rate(d, lam, p, omega, c, t0, x)
-                        fx = sg * (qx - stop)  # < 0 before the crossing
-                        if fx < 0.0:
-                            a = x
-                        else:
-                            b = x
-                        if sg * qx1 > 0.0:
-                            xn = x - (qx - stop) / qx1
-                        elif abs(fx) <= gtol:
-                            xn = x  # slope lost to round-off right at the crossing
-                        else:
-                            xn = 0.5 * (a + b)
-                        dx = xn - x
-                        # Done when the gap is at its round-off floor, or when this Newton
-                        # step's own error (≤ B₂ dx²/2|q′|) is below the time resolution.
-                        if (abs(fx) <= gtol or xn == x
-                                or b2 * dx * dx <= 2e-16 * abs(qx1) * (1.0 + abs(x))):
-                            # Last Newton step, kept inside the certified bracket.
-                            x = min(max(xn, a), b)
-                            break
-                        x = xn if a < xn < b else 0.5 * (a + b)
+                    x, ev = _newton_in_bracket(d, lam, p, omega, c, t0, stop, sg, t, t + hc,
+                                               t + hs, gtol, b2)
+                    steps += ev
                     return x, (EXIT_UPPER if sg > 0.0 else EXIT_LOWER), steps
         # The order-M Taylor enclosure q ∈ P_{M−1} ± B_M s^M/M!, certified on [t, t+H] by
         # its Bernstein coefficients: away from the stops it steps much further than the
