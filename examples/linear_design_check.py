@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
           ", ".join(f"[{a:.5f}, {b:.5f}]" for a, b in band))
 
     result = {"tuning": p.tuning, "resonance_sigma": float(res[0]) if res.size else np.nan}
-    for s in rig.sigma:
+    for s in rig.sigmas:
         fcr = float(ti.critical_force(p, s))
         print(f"at σ = {s:.4f}: impacts must occur above f_cr = {fcr:.5f} "
               f"(design force f = {p.force:.5f}: {'impacting' if p.force > fcr else 'linear'})")

@@ -52,7 +52,7 @@ def test_json_is_parseable_and_consistent(capsys):
     (s,) = resonance_speeds(p, lo, hi)
     assert data["resonances"][0]["sigma"] == pytest.approx(s, rel=1e-15)
     assert data["resonances"][0]["rpm"] == pytest.approx(s * 282 * 30 / math.pi, rel=1e-13)
-    assert data["no_resonance_band"] == [list(b) for b in no_resonance_band(p)]
+    assert data["no_resonance_band"] == [list(b) for b in no_resonance_band(p, realisable=True)]
     assert data["critical_force"][0]["rpm"] == pytest.approx(900.0)
     assert data["tuning_in_band"] is False
     assert data["parameters"]["tuning"] == pytest.approx(p.tuning)
@@ -78,10 +78,14 @@ def test_json_options_override(capsys):
     data = json.loads(out)
     assert data["resonances"] == []
     assert data["tuning_in_band"] is True
+    # f_cr follows the parameters' damping (here ζ = 0.01); the undamped value rides along.
+    damped = Parameters(tuning=2.993, damping=(0.01, 0.01))
     assert data["critical_force"][0]["f_cr"] == pytest.approx(
+        float(critical_force(damped, 0.345)), rel=1e-12
+    )
+    assert data["critical_force"][0]["f_cr_undamped"] == pytest.approx(
         float(critical_force(Parameters(tuning=2.993), 0.345)), rel=1e-12
     )
-    assert "f_cr_damped" in data["critical_force"][0]
 
 
 def test_gamma_option_and_range(capsys):
@@ -109,7 +113,7 @@ def test_gamma_option_and_range(capsys):
         (["--speed", "900rpm"], "--speed '900rpm'"),
         (["--speed", "fast"], "--speed 'fast'"),
         (["--speed", "-0.3"], "--speed"),
-        (["--design", NASA, "--speed", "900 rps"], "--speed"),
+        (["--design", NASA, "--speed", "900 rpz"], "--speed"),  # rps is a unit to pint
         (["--sigma-min", "0.5", "--sigma-max", "0.1"], "--sigma-max"),
         (["--sigma-min", "-1"], "--sigma-min"),
         (["--design", "/nonexistent/x.toml"], "not found"),
@@ -147,3 +151,31 @@ def test_parameters_from_cli_helpers():
     assert d is not None
     with pytest.raises(ParameterError):
         sigma_from_cli(["nan"], None)
+
+
+def test_linear_names_coupled_and_locked_resonances(capsys):
+    """The NASA example's 900 rpm is near the absorber-locked blade resonance; the coupled
+    resonance of the overtuned design is lower. Both are printed and named (issue 9, §4)."""
+    from tunedimpact.linear import locked_frequencies, locked_resonance_speeds
+
+    loaded = load_design(NASA)
+    p = loaded.parameters
+    (locked,) = locked_resonance_speeds(p)
+    # independent check: ω₁₁(σ) = nσ there, and μ = 0 is the bare blade σ = 1/√(n² − δ)
+    assert float(locked_frequencies(p, locked)[0]) == pytest.approx(p.order * locked, rel=1e-13)
+    (bare,) = locked_resonance_speeds(p.replace(mass_ratio=0.0))
+    assert bare == pytest.approx(1 / math.sqrt(p.order**2 - p.delta), rel=1e-14)
+    code, out, err = run(["linear", "--design", NASA, "--json"], capsys)
+    assert code == 0, err
+    data = json.loads(out)
+    (lr,) = data["locked_resonances"]
+    (cr,) = data["resonances"]
+    assert lr["sigma"] == pytest.approx(locked, rel=1e-14)
+    assert lr["rpm"] == pytest.approx(locked * 282 * 30 / math.pi, rel=1e-12)
+    assert 900 < lr["rpm"] < 935 and 720 < cr["rpm"] < 735
+    code, out, err = run(["linear", "--design", NASA], capsys)
+    assert code == 0, err
+    assert "absorber locked" in out and "coupled" in out
+    assert f"{lr['rpm']:.3f}" in out and f"{cr['rpm']:.3f}" in out
+    text = Path(NASA).read_text()
+    assert "921.9 rpm" in text and "728.7 rpm" in text  # the example's comment names both

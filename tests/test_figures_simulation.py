@@ -29,7 +29,8 @@ def test_fig7_data_inside_stops_and_labelled():
     assert np.all(np.abs(ds["y"]) <= 1 + 1e-12)
     fig = spec.plot(ds)
     labels = [(a.get_xlabel(), a.get_ylabel()) for a in fig.axes]
-    assert labels == [("x", "ẋ"), ("y", "ẏ")]
+    assert labels == [("blade angle x [ψ₀]", "blade velocity ẋ [ψ₀ω₀]"),
+                      ("absorber angle y [ψ₀]", "absorber velocity ẏ [ψ₀ω₀]")]
     plt.close(fig)
 
 
@@ -39,7 +40,8 @@ def test_fig9_six_panels():
     np.testing.assert_array_equal(ds["sigma"].values, FIG9_SIGMAS)
     assert np.all(np.abs(ds["y"]) <= 1 + 1e-12)
     fig = spec.plot(ds)
-    assert len(fig.axes) == 6 and all(a.get_ylabel() == "ẏ" for a in fig.axes)
+    assert len(fig.axes) == 6
+    assert all(a.get_ylabel() == "absorber velocity ẏ [ψ₀ω₀]" for a in fig.axes)
     plt.close(fig)
 
 
@@ -51,5 +53,6 @@ def test_fig10_section_at_upper_stop():
     assert np.all((ds["t0"] >= 0) & (ds["t0"] < ds.attrs["forcing_period"]))
     assert np.all(ds["ydot"] <= 0)  # rebounds from y = +1 point inward
     fig = spec.plot(ds)
-    assert [a.get_xlabel() for a in fig.axes] == ["τ", "x", "τ₀ mod 2π/ω"]
+    assert [a.get_xlabel() for a in fig.axes] == [
+        "time τ = ω₀t [1/ω₀]", "blade angle x at impact [ψ₀]", "impact time τ₀ mod 2π/ω [1/ω₀]"]
     plt.close(fig)

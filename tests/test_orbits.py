@@ -391,6 +391,8 @@ def test_figure8_quick_artists():
     ax = fig.axes[0]
     styles = {line.get_linestyle() for line in ax.get_lines()}
     assert {"-", "--", ":"} <= styles  # stable solid, unstable dashed, locked reference dotted
-    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    # one legend for the four panels, right of the top-right one
+    legend = next(a.get_legend() for a in fig.axes if a.get_legend() is not None)
+    labels = {t.get_text() for t in legend.get_texts()}
     assert "grazing loop" in labels
     plt.close(fig)

@@ -19,6 +19,8 @@ def test_reproduce_quick_writes_everything(tmp_path):
     md = (out / "report.md").read_text()
     html = (out / "report.html").read_text()
     assert "| where |" in md and "<table>" in html
+    assert "QUICK" in md.splitlines()[0] and "QUICK" in html  # a --quick report says so
+    assert "| verdict |" in md and "<th>verdict</th>" in html
     first = sorted(p.name for p in out.iterdir())
     main(["reproduce", "--out", str(out), "--quick"])
     assert sorted(p.name for p in out.iterdir()) == first  # idempotent: no leftovers

@@ -52,18 +52,53 @@ def test_parse_quantity(text, dim, si):
     assert parse_quantity(text, dim) == pytest.approx(si, rel=1e-15)
 
 
-def test_every_table_unit_parses():
-    for dim, table in UNITS.items():
-        for unit, factor in table.items():
-            assert parse_quantity(f"2 {unit}", dim) == pytest.approx(2 * factor, rel=1e-15)
+# Independent SI factors (exact definitions) for every unit the messages offer.
+_FACTORS = {
+    "m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": INCH, "ft": 12 * INCH,
+    "kg": 1.0, "g": 1e-3, "lb": 0.45359237, "rad": 1.0, "deg": math.pi / 180,
+    "rad/s": 1.0, "rpm": math.pi / 30, "Hz": 2 * math.pi, "N": 1.0, "lbf": 4.4482216152605,
+    "N*m": 1.0, "lbf*in": 4.4482216152605 * INCH, "N*m/rad": 1.0,
+    "lbf*in/rad": 4.4482216152605 * INCH,
+}
+
+
+def test_every_offered_unit_parses():
+    for dim, names in UNITS.items():
+        for unit in names:
+            assert parse_quantity(f"2 {unit}", dim) == pytest.approx(2 * _FACTORS[unit], rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("text", "dim", "si"),
+    [
+        ("6 inch", "length", 6 * INCH),  # pint: any spelling and prefix of a known unit
+        ("2 µm", "length", 2e-6),
+        ("0.5 kN", "force", 500.0),
+        ("3 turn/s", "angular_speed", 6 * math.pi),
+        ("1 N m", "torsional_stiffness", 1.0),  # per radian
+        ("1 N·m/rad", "torsional_stiffness", 1.0),
+        ("30 arcmin", "angle", math.pi / 360),
+    ],
+)
+def test_parse_quantity_uses_pint(text, dim, si):
+    assert parse_quantity(text, dim) == pytest.approx(si, rel=1e-14)
+
+
+def test_one_registry():
+    from tunedimpact.units import unit_registry
+
+    assert unit_registry() is unit_registry()
 
 
 @pytest.mark.parametrize(
     ("text", "dim", "match"),
     [
-        ("6 inch", "length", r"blade_length: '6 inch' has an unknown unit.*m, mm, cm, in, ft"),
+        ("6 inchez", "length", r"blade_length: '6 inchez' has an unknown unit.*m, mm, cm, in, ft"),
         ("6 kg", "length", r"blade_length.*'kg' is a unit of mass"),
-        ("900 rps", "angular_speed", r"blade_length.*rad/s, rpm, Hz"),
+        ("900 rpz", "angular_speed", r"blade_length.*rad/s, rpm, Hz"),
+        ("5 percent", "angle", r"blade_length: '5 percent' is not an angle"),
+        ("5 s", "length", r"blade_length.*dimension \[time\]"),
+        ("2**9 m", "length", r"blade_length"),
         ("6", "length", r"blade_length.*as a number with a unit"),
         ("in", "length", r"blade_length"),
         ("nan m", "length", r"blade_length"),
@@ -127,7 +162,7 @@ def test_speed_round_trips():
     d = nasa()
     for unit in ("rpm", "rad/s", "Hz"):
         sig = np.linspace(0, 2, 41)
-        back = sigma_from_speed(speed_from_sigma(sig, d, unit) * UNITS["angular_speed"][unit], d)
+        back = sigma_from_speed(speed_from_sigma(sig, d, unit) * _FACTORS[unit], d)
         np.testing.assert_allclose(back, sig, rtol=1e-14, atol=1e-16)
     assert speed_from_sigma(sigma_from_speed("900 rpm", d), d) == pytest.approx(900, rel=1e-14)
     assert speed_from_sigma(sigma_from_speed("900 rpm", d), d, "rad/s") == pytest.approx(
@@ -139,7 +174,7 @@ def test_speed_round_trips():
     with pytest.raises(ParameterError, match="sigma"):
         speed_from_sigma(-1, d)
     with pytest.raises(ParameterError, match="unit"):
-        speed_from_sigma(0.3, d, "rps")
+        speed_from_sigma(0.3, d, "rpz")
 
 
 def test_force_conversion_round_trip():
@@ -182,7 +217,9 @@ def test_design_alternatives_agree():
         ({"trough_radius": "0.05 in"}, "trough_radius"),
         ({"blade_length": "6 kg"}, "blade_length"),
         ({"blade_length": "-6 in"}, "blade_length"),
-        ({"hub_radius": "4 lightyears"}, "hub_radius"),
+        ({"hub_radius": "4 lightyearz"}, "hub_radius"),
+        ({"force_amplitude": "1 N/m", "rattle_angle": "5 deg", "modal_mass": "1 g"},
+         "force_amplitude.*neither a force"),
         ({"mass_ratio": -0.1}, "mass_ratio"),
         ({"mass_ratio": None}, "mass_ratio: missing"),
         ({"absorber_mass": "1 g"}, "absorber_mass"),
@@ -208,7 +245,8 @@ def test_load_nasa_example():
     assert p.gamma == pytest.approx(0.9685 / 6, rel=1e-13)
     assert p.mass_ratio == 0.024 and p.order == 3 and p.restitution == 0.8
     assert p.force == pytest.approx(0.005, rel=0.02)
-    assert loaded.sigma == pytest.approx((900 * math.pi / 30 / 282,), rel=1e-14)
+    assert loaded.sigmas == pytest.approx((900 * math.pi / 30 / 282,), rel=1e-14)
+    assert loaded.sigma == pytest.approx(900 * math.pi / 30 / 282, rel=1e-14)  # a number
     assert loaded.sigma_range == pytest.approx(
         (100 * math.pi / 30 / 282, 3000 * math.pi / 30 / 282)
     )
@@ -220,7 +258,7 @@ def test_load_dimensionless_example():
     assert loaded.design is None
     assert (p.mass_ratio, p.alpha, p.delta, p.tuning, p.order) == (0.024, 0.84, 0.67, 3.007, 3)
     assert (p.restitution, p.force) == (0.8, 0.005)
-    assert loaded.sigma[1] == 0.34
+    assert loaded.sigmas[1] == 0.34
 
 
 def _write(tmp_path, text):
@@ -266,11 +304,32 @@ def test_load_design_parameters_with_gamma(tmp_path):
 
 
 def test_load_design_field_error_from_design_table(tmp_path):
-    text = (EXAMPLES / "nasa_rig_order3.toml").read_text().replace('"6 in"', '"6 parsecs"')
-    with pytest.raises(ParameterError, match=r"design\.blade_length.*'6 parsecs'"):
+    text = (EXAMPLES / "nasa_rig_order3.toml").read_text().replace('"6 in"', '"6 parsecz"')
+    with pytest.raises(ParameterError, match=r"design\.blade_length.*'6 parsecz'"):
         load_design(_write(tmp_path, text))
 
 
 def test_load_design_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_design(tmp_path / "nope.toml")
+
+
+def test_responses_and_forces_in_physical_units():
+    """x (units of ψ₀) → blade angle in deg and tip displacement in mm; F₀ as a moment."""
+    from tunedimpact.units import physical_angle, tip_displacement
+
+    d = nasa(modal_mass="21.9 g", rattle_angle="6 deg")
+    assert physical_angle(2.5, d) == pytest.approx(15.0, rel=1e-14)
+    np.testing.assert_allclose(physical_angle([1.0, -0.5], d, "rad"), [math.pi / 30, -math.pi / 60])
+    assert tip_displacement(1.0, d) == pytest.approx(6 * 25.4 * math.pi / 30, rel=1e-14)
+    assert tip_displacement(1.0, d, "in") == pytest.approx(6 * math.pi / 30, rel=1e-14)
+    # F₀ given as its moment about the pivot, F₀ L, is the same design as the tip force
+    by_moment = nasa(modal_mass="21.9 g", rattle_angle="6 deg", force_amplitude=f"{0.14 * 6} lbf*in")
+    by_force = nasa(modal_mass="21.9 g", rattle_angle="6 deg", force_amplitude="0.14 lbf")
+    assert by_moment.force_amplitude == pytest.approx(by_force.force_amplitude, rel=1e-14)
+    f = by_force.dimensionless_force
+    assert physical_force(f, d, "N*m") == pytest.approx(0.14 * 4.4482216152605 * 6 * INCH, rel=1e-13)
+    assert dimensionless_force("0.0213 N*m", d) == pytest.approx(
+        dimensionless_force(f"{0.0213 / (6 * INCH)} N", d), rel=1e-14)
+    with pytest.raises(DesignError, match="rattle_angle"):
+        physical_angle(1.0, nasa())

@@ -4,6 +4,9 @@ The data flow is parameters → matrices → free flight → impacts → simulat
 orbits → sweeps and studies → figures / CLI; each stage is one module.
 """
 
+from . import structural_linear as structural_linear
+from . import structural_orbits as structural_orbits
+from . import structures as structures
 from .flight import LinearSystem as LinearSystem
 from .linear import campbell as campbell
 from .linear import complex_amplitudes as complex_amplitudes
@@ -11,6 +14,7 @@ from .linear import critical_force as critical_force
 from .linear import frequency_curves as frequency_curves
 from .linear import linear_response as linear_response
 from .linear import locked_frequencies as locked_frequencies
+from .linear import locked_resonance_speeds as locked_resonance_speeds
 from .linear import locked_response as locked_response
 from .linear import modal_ratios as modal_ratios
 from .linear import natural_frequencies as natural_frequencies
@@ -47,6 +51,13 @@ from .simulate import SteadyState as SteadyState
 from .simulate import impact_map as impact_map
 from .simulate import simulate as simulate
 from .simulate import steady_state as simulated_steady_state
+from .structures import EngineOrderForcing as EngineOrderForcing
+from .structures import Stops as Stops
+from .structures import Structure as Structure
+from .structures import TuningFamily as TuningFamily
+from .structures import impact_oscillator as impact_oscillator
+from .structures import paper_blade as paper_blade
+from .structures import paper_blade_tuning as paper_blade_tuning
 from .study import load_spec as load_spec
 from .study import make_executor as make_executor
 from .study import open_study as open_study
@@ -54,6 +65,7 @@ from .study import run_study as run_study
 from .sweeps import LOCKED_DAMPING as LOCKED_DAMPING
 from .sweeps import bifurcation_diagram as bifurcation_diagram
 from .sweeps import lyapunov_exponent as lyapunov_exponent
+from .sweeps import peak_grid as peak_grid
 from .sweeps import peak_response as peak_response
 from .units import Design as Design
 from .units import DesignError as DesignError
@@ -61,9 +73,11 @@ from .units import DesignFile as DesignFile
 from .units import dimensionless_force as dimensionless_force
 from .units import load_design as load_design
 from .units import parse_quantity as parse_quantity
+from .units import physical_angle as physical_angle
 from .units import physical_force as physical_force
 from .units import sigma_from_speed as sigma_from_speed
 from .units import speed_from_sigma as speed_from_sigma
+from .units import tip_displacement as tip_displacement
 
 __version__ = "0.1.0"
 
@@ -75,6 +89,7 @@ __all__ = [
     "lyapunov_exponent",
     "make_executor",
     "open_study",
+    "peak_grid",
     "peak_response",
     "run_study",
     "IMPACT_LAWS",
@@ -93,6 +108,7 @@ __all__ = [
     "frequency_curves",
     "linear_response",
     "locked_frequencies",
+    "locked_resonance_speeds",
     "locked_response",
     "modal_ratios",
     "natural_frequencies",
@@ -108,9 +124,11 @@ __all__ = [
     "dimensionless_force",
     "load_design",
     "parse_quantity",
+    "physical_angle",
     "physical_force",
     "sigma_from_speed",
     "speed_from_sigma",
+    "tip_displacement",
     "Orbit",
     "SymmetricOrbit",
     "bifurcating_orbit",
@@ -128,4 +146,14 @@ __all__ = [
     "impact_map",
     "simulate",
     "simulated_steady_state",
+    "structural_linear",
+    "structural_orbits",
+    "structures",
+    "EngineOrderForcing",
+    "Stops",
+    "Structure",
+    "TuningFamily",
+    "impact_oscillator",
+    "paper_blade",
+    "paper_blade_tuning",
 ]

@@ -38,6 +38,7 @@ __all__ = [
     "frequency_curves",
     "linear_response",
     "locked_frequencies",
+    "locked_resonance_speeds",
     "locked_response",
     "modal_ratios",
     "natural_frequencies",
@@ -388,6 +389,54 @@ def resonance_speeds(
     return np.array(sorted(out))
 
 
+def locked_resonance_speeds(
+    p: Parameters,
+    sigma_min: float = 0.0,
+    sigma_max: float = math.inf,
+    *,
+    order: Any = None,
+) -> np.ndarray:
+    """Speeds σ in (σ_min, σ_max] where the blade with the absorber *locked* (y = 0) meets
+    the order line: ω₁₁(σ) = nσ (Section 3.1).
+
+    This is the resonance the absorber is there to remove (the blade carrying the absorber
+    mass as a rigid mass); the coupled system's resonances are :func:`resonance_speeds`.
+    With K₁₁ = k₀ + k₁σ² linear in σ² (Eq. 5), n²σ²M₁₁ = K₁₁ gives the one root
+    σ² = k₀/(n²M₁₁ − k₁) when that is positive.
+
+    Parameters
+    ----------
+    p : Parameters
+    sigma_min, sigma_max : float
+        Search interval, 0 ≤ σ_min < σ_max ≤ inf.
+    order : float, optional
+        Excitation order n (default ``p.order``).
+
+    Returns
+    -------
+    ndarray
+        The resonance speed (empty when there is none in the interval; at most one).
+
+    Examples
+    --------
+    >>> s = locked_resonance_speeds(Parameters(mass_ratio=0.0, delta=0.67), order=3)
+    >>> bool(abs(s[0] - 1 / math.sqrt(9 - 0.67)) < 1e-14)
+    True
+    """
+    lo = check_range("sigma_min", sigma_min, 0.0)
+    hi = float(sigma_max) if sigma_max == math.inf else check_range("sigma_max", sigma_max, 0.0)
+    if hi <= lo:
+        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    n = _order(p, order)
+    k0 = float(_tilde(p, np.array([0.0]))[0][0])
+    k1 = float(_tilde(p, np.array([1.0]))[0][0]) - k0
+    den = n * n * float(mass_matrix(p)[0, 0]) - k1
+    if not den > 0.0:
+        return np.array([])
+    sig = math.sqrt(k0 / den)
+    return np.array([sig]) if lo < sig <= hi else np.array([])
+
+
 def resonance_vs_tuning(p: Parameters, tuning: Any, *, order: Any = None) -> xr.Dataset:
     """Resonance speed and frequency as functions of the tuning ñ (paper Fig. 5).
 
@@ -438,7 +487,9 @@ def resonance_vs_tuning(p: Parameters, tuning: Any, *, order: Any = None) -> xr.
     )
 
 
-def no_resonance_band(p: Parameters, *, order: Any = None) -> tuple[tuple[float, float], ...]:
+def no_resonance_band(
+    p: Parameters, *, order: Any = None, realisable: bool = False
+) -> tuple[tuple[float, float], ...]:
     """Intervals of tuning ñ for which no resonance occurs at any speed σ > 0.
 
     The other parameters of ``p`` are held fixed. With s* = −A/B (module notes), a resonance
@@ -448,24 +499,36 @@ def no_resonance_band(p: Parameters, *, order: Any = None) -> tuple[tuple[float,
     The edges themselves have no resonance (s* = 0, or B = 0 with A ≠ 0: the resonance has
     moved to σ = ∞), so the intervals are closed.
 
+    Besides the designer's band just below ñ = n there is, for the paper's set, a second
+    interval [0, 0.0606]: at such low tunings γ = (α+δ)/ñ² > 400, i.e. an absorber path
+    radius hundreds of blade lengths, the in-phase resonance has moved to σ = ∞ (a root of
+    B). It is a true property of the equations but no absorber can be built there;
+    ``realisable=True`` drops every interval lying wholly at γ > 1 (path radius longer than
+    the blade, ñ < √(α+δ)), which is what the ``linear`` command shows.
+
     Parameters
     ----------
     p : Parameters
         μ > 0 (with μ = 0 the blade resonance exists for every tuning).
     order : float, optional
         Excitation order n (default ``p.order``).
+    realisable : bool
+        Keep only intervals reaching ñ ≥ √(α+δ) (γ ≤ 1); default False (all of them).
 
     Returns
     -------
     tuple of (float, float)
         Closed intervals [ñ_lo, ñ_hi] (``inf`` for an unbounded one); empty if none. For the
-        paper's μ = 0.024, δ = 0.67, α = 0.84, n = 3 this is one interval ending at ñ = 3.
+        paper's μ = 0.024, δ = 0.67, α = 0.84, n = 3: [0, 0.0606] and [2.9665, 3]
+        (only the second with ``realisable=True``).
 
     Examples
     --------
     >>> lo, hi = no_resonance_band(Parameters())[-1]
     >>> round(lo, 4), hi
     (2.9665, 3.0)
+    >>> len(no_resonance_band(Parameters())), len(no_resonance_band(Parameters(), realisable=True))
+    (2, 1)
     """
     n = _order(p, order)
     mu, a, d = p.mass_ratio, p.alpha, p.delta
@@ -513,6 +576,9 @@ def no_resonance_band(p: Parameters, *, order: Any = None) -> tuple[tuple[float,
         else:
             merged.append([lo, hi])
     # A lone edge point (ñ = n between two resonant ranges) is kept as a degenerate band.
+    if realisable:
+        floor = math.sqrt(a + d)  # ñ at γ = 1
+        merged = [b for b in merged if b[1] >= floor]
     return tuple((float(lo), float(hi)) for lo, hi in merged)
 
 
@@ -610,12 +676,18 @@ def perfect_tuning_amplitude(p: Parameters, sigma: Any) -> np.ndarray:
     return -p.force * n * n / (a * p.mass_ratio * s * (a + d) * (1.0 + n * n))
 
 
-def critical_force(p: Parameters, sigma: Any, *, damped: bool = False) -> np.ndarray:
+def critical_force(p: Parameters, sigma: Any, *, damped: bool | None = None) -> np.ndarray:
     """Critical force f_cr(σ) = f/|Y(σ)|: above it the linear response has |y| > 1 (Fig. 6).
 
     Impacts must occur in steady state for f > f_cr(σ) (the non-impacting solution would
     leave the rattle space); below it a non-impacting solution exists, which may coexist
     with impacting ones.
+
+    One rule everywhere (this function, :func:`linear_response` ``f_cr`` and
+    :func:`tunedimpact.orbits.response_curve` ``f_cr``): |Y| is that of the parameters'
+    own damping ``p.damping``, so undamped parameters give Eq. (11) and damped ones the
+    damped amplitude. ``damped`` overrides this explicitly. Near a resonance the two
+    readings differ by orders of magnitude (the undamped f_cr is 0 there).
 
     Parameters
     ----------
@@ -623,8 +695,10 @@ def critical_force(p: Parameters, sigma: Any, *, damped: bool = False) -> np.nda
         ``p.force`` does not matter (Y is proportional to f).
     sigma : float or array_like
         σ ≥ 0.
-    damped : bool
-        Use the damped |Y| of :func:`complex_amplitudes` (``p.damping``) instead of Eq. (11).
+    damped : bool, optional
+        None (default): follow ``p.damping``. True: the damped |Y| of
+        :func:`complex_amplitudes` (equal to Eq. (11) when ``p.damping`` is zero). False:
+        the undamped Eq. (11), whatever ``p.damping`` says.
 
     Returns
     -------
@@ -632,6 +706,8 @@ def critical_force(p: Parameters, sigma: Any, *, damped: bool = False) -> np.nda
         f_cr ≥ 0; 0 at an undamped resonance, inf where Y ≡ 0 (δ = (α+γ)n²).
     """
     sig = check_sigma(sigma)
+    if damped is None:
+        damped = p.damping != (0.0, 0.0)
     if damped:
         _, y = complex_amplitudes(p, sig, force=1.0)
         with np.errstate(divide="ignore"):
@@ -689,7 +765,8 @@ def linear_response(p: Parameters, sigma: Any, *, locked_zeta: float | None = No
     xarray.Dataset
         On dimension ``sigma``: ``X``, ``Y`` (undamped, signed, Eq. 11), ``X_abs``,
         ``X_phase``, ``Y_abs``, ``Y_phase`` (damped, ``p.damping``; phase in rad),
-        ``f_cr`` (undamped), ``f_cr_damped``, ``X_locked_abs`` (reference, Section 3.1).
+        ``f_cr`` (with ``p.damping``, the rule of :func:`critical_force`),
+        ``f_cr_undamped`` (Eq. 11), ``X_locked_abs`` (reference, Section 3.1).
     """
     sig = np.atleast_1d(check_sigma(sigma))
     x, y = steady_state(p, sig)
@@ -705,9 +782,13 @@ def linear_response(p: Parameters, sigma: Any, *, locked_zeta: float | None = No
             "X_phase": cf_variable(np.angle(xc), dims, "blade phase arg X", "rad"),
             "Y_abs": cf_variable(np.abs(yc), dims, "absorber amplitude |Y|", "psi0"),
             "Y_phase": cf_variable(np.angle(yc), dims, "absorber phase arg Y", "rad"),
-            "f_cr": cf_variable(critical_force(p, sig), dims, "critical force f_cr (undamped)"),
-            "f_cr_damped": cf_variable(
-                critical_force(p, sig, damped=True), dims, "critical force f_cr (damped)"
+            "f_cr": cf_variable(
+                critical_force(p, sig), dims,
+                f"critical force f_cr ({'damped' if p.damping != (0.0, 0.0) else 'undamped'}, "
+                "from the parameters' damping)",
+            ),
+            "f_cr_undamped": cf_variable(
+                critical_force(p, sig, damped=False), dims, "critical force f_cr (undamped, Eq. 11)"
             ),
             "X_locked_abs": cf_variable(np.abs(ref), dims, "blade amplitude, absorber locked", "psi0"),
         },

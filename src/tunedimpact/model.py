@@ -33,6 +33,8 @@ __all__ = [
     "stiffness_matrix",
     "damping_matrix",
     "modes",
+    "mass_normalised_modes",
+    "modal_damping_matrix",
     "impact_coefficient",
     "impact_direction",
     "apply_impact",
@@ -421,17 +423,66 @@ def modes(p: Parameters, sigma: Any) -> tuple[np.ndarray, np.ndarray]:
     """
     if p.mass_ratio <= 0.0:
         raise ParameterError("mass_ratio", p.mass_ratio, "> 0 for the coupled modes")
-    m = mass_matrix(p)
-    k = stiffness_matrix(p, sigma)
-    # Reduce the generalised problem with the Cholesky factor of M (same for every σ).
+    return mass_normalised_modes(mass_matrix(p), stiffness_matrix(p, sigma), sign_row=1)
+
+
+def mass_normalised_modes(mass: Any, stiffness: Any, *, sign_row: int = 0
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Natural frequencies and mass-normalised modes of any pencil (K, M), batched over K.
+
+    The generalised symmetric eigenproblem K φ = ω² M φ is reduced with the Cholesky factor
+    L of M (computed once, M does not depend on σ) to the standard one L⁻¹KL⁻ᵀ u = ω² u.
+    This is the computation behind :func:`modes` and :func:`damping_matrix`, and the one the
+    rotating structures of :mod:`tunedimpact.structures` use for any number of DOF.
+
+    Parameters
+    ----------
+    mass : array_like, shape (N, N)
+        M, symmetric positive definite.
+    stiffness : array_like, shape (..., N, N)
+        K, symmetric (a stack over σ, say); negative eigenvalues are clipped to ω = 0.
+    sign_row : int
+        Row (coordinate) made non-negative in every mode, in [0, N).
+
+    Returns
+    -------
+    omega : ndarray, shape (..., N)
+        Ascending frequencies ω ≥ 0.
+    phi : ndarray, shape (..., N, N)
+        Columns are modes with Φᵀ M Φ = I and Φᵀ K Φ = diag(ω²).
+    """
+    m = np.asarray(mass, dtype=float)
+    k = np.asarray(stiffness, dtype=float)
     lc = np.linalg.cholesky(m)
     li = np.linalg.inv(lc)
     a = li @ k @ li.T
     w2, u = np.linalg.eigh(a)
     phi = li.T @ u
-    sign = np.where(phi[..., 1:2, :] < 0, -1.0, 1.0)
+    sign = np.where(phi[..., sign_row:sign_row + 1, :] < 0, -1.0, 1.0)
     phi = phi * sign
     return np.sqrt(np.clip(w2, 0.0, None)), phi
+
+
+def modal_damping_matrix(mass: Any, omega: Any, phi: Any, ratios: Any) -> np.ndarray:
+    """C = M Φ diag(2ζᵢωᵢ) Φᵀ M from mass-normalised modes: mode i decays with ratio ζᵢ.
+
+    Parameters
+    ----------
+    mass : array_like, shape (N, N)
+        M.
+    omega, phi : ndarray, shapes (..., N) and (..., N, N)
+        As returned by :func:`mass_normalised_modes`.
+    ratios : array_like, shape (N,)
+        ζᵢ in [0, 1), for the modes in ascending order of frequency.
+
+    Returns
+    -------
+    ndarray, shape (..., N, N)
+    """
+    m = np.asarray(mass, dtype=float)
+    diag = 2.0 * np.asarray(ratios, dtype=float) * omega  # (..., N)
+    mphi = m @ phi
+    return (mphi * diag[..., None, :]) @ np.swapaxes(mphi, -1, -2)
 
 
 def damping_matrix(p: Parameters, sigma: Any) -> np.ndarray:
@@ -456,11 +507,7 @@ def damping_matrix(p: Parameters, sigma: Any) -> np.ndarray:
     if p.damping == (0.0, 0.0):
         return np.zeros(sig.shape + (2, 2))
     w, phi = modes(p, sig)
-    m = mass_matrix(p)
-    z = np.asarray(p.damping)
-    diag = 2.0 * z * w  # (..., 2)
-    mphi = m @ phi
-    return (mphi * diag[..., None, :]) @ np.swapaxes(mphi, -1, -2)
+    return modal_damping_matrix(mass_matrix(p), w, phi, p.damping)
 
 
 # -- impacts ----------------------------------------------------------------------------

@@ -1,5 +1,14 @@
 """Impacting periodic orbits: symmetric ones from the matching conditions, any other by Newton.
 
+Every function takes the paper's :class:`~tunedimpact.model.Parameters` or a
+:class:`~tunedimpact.structures.Structure`. For symmetric orbits only the σ-only step differs
+(:class:`_Batch`: the closed form below for Parameters,
+:func:`tunedimpact.structural_orbits.structure_batch` for a structure, whose module notes say
+why the paper keeps its own); the quadratic, the flight checks and extrema, the saltation
+matrices, multipliers and the stable/neutral rule are one code for both, and so are the
+shooting (:func:`periodic_orbit`, :func:`follow_branch`, :func:`bifurcating_orbit`) and
+:func:`locate_bifurcations`.
+
 Symmetric orbits (paper Section 4)
 ----------------------------------
 Start just after an impact at y = +1 at time τ₀ with state s₀ = (x₀, 1, ẋ₀, ẏ₀), fly for
@@ -48,6 +57,21 @@ s → −s, τ → τ + T/2), so M = K², K = −SΦ, and the Floquet multiplier
 eigenvalues of the half map K. κ = +1: fold; κ = −1 (μ = +1 without a fold): symmetry breaking
 (an asymmetric orbit branches off); κ = ±i (μ = −1): period doubling; complex κ on the unit
 circle otherwise: Neimark–Sacker.
+
+Neutral orbits. With e = 1 and no damping the map is conservative: the multipliers come in
+reciprocal pairs and an elliptic orbit has all of them on the unit circle, |μ| = 1 to
+round-off (1e-15), so "inside" or "outside" would be decided by the last bit and differ
+between the two impact laws. Such an orbit is reported as *neutral*, neither stable nor
+unstable. The test is | |μ|max − 1 | ≤ tol with tol = 16 ε ‖K‖₂ cond(V) per unit |κ|² (V
+the eigenvectors of K, ε the machine epsilon): by Bauer–Fike an error δK moves an eigenvalue
+by at most cond(V)‖δK‖, and ‖δK‖ ≲ a few ε‖K‖ covers forming K (a product of three matrices)
+and the QR iteration; the factor 2 of μ = κ² is included. Errors in the orbit itself do not
+move the multipliers off the circle (the map stays conservative at a nearby point). On the
+paper's set with e = 1 the measured | |μ| − 1 | of elliptic orbits stays below 4 % of
+ε‖K‖cond(V), and every other orbit is ≥ 0.18 away from 1, so the test separates them with a
+wide margin; with e < 1 or damping |μ| < 1 by far more than tol. The tolerance is only
+computed where | |μ|max − 1 | < 1e-6 (elsewhere the verdict cannot change), so the
+eigenvector solve costs nothing on ordinary grids.
 """
 
 from __future__ import annotations
@@ -60,7 +84,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_variable
+from ._labels import cf_attrs, cf_variable
 from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
 from .flight import FlightModel, LinearSystem
 from .model import (
@@ -134,28 +158,71 @@ def check_period(period: Any) -> int:
 # ---------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True, eq=False)
 class _Batch:
-    """Everything that depends on σ but not on the force level, for K speeds at once."""
+    """Everything that depends on σ but not on the force level, for K speeds at once.
 
-    p: Parameters
+    Two builders fill it: :func:`_batch` for the paper's :class:`Parameters` (closed-form
+    modal transition and the cofactor elimination) and
+    :func:`tunedimpact.structural_orbits.structure_batch` for any symmetric structure
+    (eigen-decomposition of A and the SVD). Everything after it — the quadratic, the flight
+    checks and extrema, the saltation matrices and multipliers, the stability flags — is
+    the one code of this module. Unknowns ξ = (z₀ without z_j, z'₀ without z'_j, v,
+    a cos ωτ₀, a sin ωτ₀); for the paper (x₀, ẋ₀, v, f cos, f sin).
+    """
+
     sigma: np.ndarray  # (K,)
     period: int
     omega: np.ndarray  # (K,) forcing frequency nσ
     span: np.ndarray  # (K,) Δ = Nπ/(nσ)
-    lam: np.ndarray  # (K, 2) complex, modal exponents (upper half plane)
-    phi: np.ndarray  # (K, 2, 2) mass-normalised modes (columns)
-    phitm: np.ndarray  # (K, 2, 2) ΦᵀM: modal coordinates η = ΦᵀM z
-    zh: np.ndarray  # (K, 2) complex, z_p = Re(f zh e^{iωτ})
-    trans: np.ndarray  # (K, 4, 4) Φ(Δ)
-    acc_z: np.ndarray  # (K, 2, 2) −M⁻¹K
-    acc_v: np.ndarray  # (K, 2, 2) −M⁻¹C
-    acc_f: np.ndarray  # (2,) M⁻¹(1, 0)
-    u: np.ndarray  # (2,) impact direction
-    xi_p: np.ndarray  # (K, 5) a solution of H ξ = r
-    null: np.ndarray  # (K, 5) null vector of H
+    trans: np.ndarray  # (K, 2N, 2N) Φ(Δ)
+    amat: np.ndarray  # (K, 2N, 2N) state matrix A
+    bf: np.ndarray  # (2N,) complex: the field is A s + a Re(bf e^{iωτ})
+    sh: np.ndarray  # (K, 2N) complex: forced response s_p = Re(a sh e^{iωτ})
+    lam: np.ndarray  # (K, m) complex flight exponents
+    coef: np.ndarray  # (K, m, 2N) complex: amplitudes c = coef (s₀ − s_p(τ₀)) of a flight
+    shape: np.ndarray  # (K, N, m) complex: z_i(τ) − z_p,i = Re Σ_k shape_ik c_k e^{λ_k(τ−τ₀)}
+    rmat: np.ndarray  # (2N, 2N) impact reset R
+    direction: np.ndarray  # (N,) impact direction u, u_j = 1
+    stop: int  # j, the constrained coordinate
+    gap: float  # b, stops at ±b
+    restitution: float
+    a_s: np.ndarray  # (2N, 2N+1): s₀ = a_s ξ + b_s
+    b_s: np.ndarray  # (2N,)
+    xi_p: np.ndarray  # (K, 2N+1) a solution of H ξ = r
+    null: np.ndarray  # (K, 2N+1) null vector of H
     qa: np.ndarray  # (K,) |k_u|²
     qb: np.ndarray  # (K,) ξ_p,u · k_u
     qc: np.ndarray  # (K,) |ξ_p,u|²
     regular: np.ndarray  # (K,) bool, H has full rank to working accuracy
+    params: Parameters | None = None  # the paper's parameters (closed-form batch only)
+    zh: np.ndarray | None = None  # (K, 2) complex, paper: z_p = Re(f zh e^{iωτ})
+
+    @property
+    def ndof(self) -> int:
+        return self.direction.shape[0]
+
+    @property
+    def iv(self) -> int:
+        """Index of v in ξ."""
+        return 2 * self.ndof - 2
+
+
+def _layout(n: int, j: int, b: float, e: float) -> tuple[np.ndarray, np.ndarray]:
+    """(a_s, b_s) of s₀ = a_s ξ + b_s: z_j = b, z'_j = e v, the others free in ξ."""
+    a_s = np.zeros((2 * n, 2 * n + 1))
+    for c, i in enumerate(i for i in range(n) if i != j):
+        a_s[i, c] = 1.0
+        a_s[n + i, n - 1 + c] = 1.0
+    a_s[n + j, 2 * n - 2] = e
+    b_s = np.zeros(2 * n)
+    b_s[j] = b
+    return a_s, b_s
+
+
+def _reset_matrix(restitution: float, direction: np.ndarray, stop: int) -> np.ndarray:
+    """R of z'⁺ = z'⁻ − (1+e) z'_j⁻ u on the state (z, z')."""
+    n = direction.shape[0]
+    uvec = np.concatenate([np.zeros(n), direction])
+    return np.eye(2 * n) - (1.0 + restitution) * np.outer(uvec, np.eye(2 * n)[n + stop])
 
 
 def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
@@ -216,14 +283,24 @@ def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
     np.put_along_axis(xi_p, cols[jfree], sol, axis=1)
     ku, pu = null[:, 3:5], xi_p[:, 3:5]
     mi = np.linalg.inv(m)
-    kmat = stiffness_matrix(p, sig)
-    cmat = damping_matrix(p, sig)
+    amat = np.zeros((sig.size, 4, 4))
+    amat[:, :2, 2:] = np.eye(2)
+    amat[:, 2:, :2] = -(mi @ stiffness_matrix(p, sig))
+    amat[:, 2:, 2:] = -(mi @ damping_matrix(p, sig))
+    bf = np.zeros(4, dtype=complex)
+    bf[2:] = mi[:, 0]
+    # Modal amplitudes of a flight: c = ((η̇ − λ̄η)/(λ − λ̄)), η = ΦᵀM z, and z = 2 Re Σ φ c e^{λτ}.
+    inv = 1.0 / (lam - lam.conj())
+    coef = np.concatenate([(-lam.conj() * inv)[..., None] * phitm, inv[..., None] * phitm],
+                          axis=-1)
+    u = impact_direction(p)
+    a_s, b_s = _layout(2, 1, 1.0, e)
     return _Batch(
-        p=p, sigma=sig, period=period, omega=omega, span=span, lam=lam, phi=phi, phitm=phitm,
-        zh=zh, trans=trans, acc_z=-(mi @ kmat), acc_v=-(mi @ cmat), acc_f=mi[:, 0].copy(),
-        u=impact_direction(p), xi_p=xi_p, null=null,
+        sigma=sig, period=period, omega=omega, span=span, trans=trans, amat=amat, bf=bf,
+        sh=sh, lam=lam, coef=coef, shape=2.0 * phi + 0j, rmat=_reset_matrix(e, u, 1),
+        direction=u, stop=1, gap=1.0, restitution=e, a_s=a_s, b_s=b_s, xi_p=xi_p, null=null,
         qa=np.einsum("ki,ki->k", ku, ku), qb=np.einsum("ki,ki->k", pu, ku),
-        qc=np.einsum("ki,ki->k", pu, pu), regular=regular,
+        qc=np.einsum("ki,ki->k", pu, pu), regular=regular, params=p, zh=zh,
     )
 
 
@@ -246,103 +323,159 @@ def _roots(b: _Batch, forces: np.ndarray) -> dict[str, np.ndarray]:
     lamr = np.stack([r1, r2], axis=-1)  # (K, F, 2)
     xi = b.xi_p[:, None, None, :] + lamr[..., None] * b.null[:, None, None, :]
     # Branch 0: the larger impact speed (more negative v); continuous through σ.
-    order = np.argsort(np.where(np.isnan(xi[..., 2]), np.inf, xi[..., 2]), axis=-1)
+    iv = b.iv
+    order = np.argsort(np.where(np.isnan(xi[..., iv]), np.inf, xi[..., iv]), axis=-1)
     xi = np.take_along_axis(xi, order[..., None], axis=-2)
-    phase = np.mod(np.arctan2(xi[..., 4], xi[..., 3]), 2.0 * np.pi)
+    phase = np.mod(np.arctan2(xi[..., -1], xi[..., -2]), 2.0 * np.pi)
     return {
-        "x0": xi[..., 0], "xdot0": xi[..., 1], "v": xi[..., 2], "phase": phase,
-        "disc": disc / np.maximum(qa, 1e-300),
+        "state0": np.einsum("ij,kfbj->kfbi", b.a_s, xi) + b.b_s, "v": xi[..., iv],
+        "phase": phase, "disc": disc / np.maximum(qa, 1e-300),
     }
 
 
 def _flight_coefficients(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray]):
-    """Exponential-sum coefficients of x(τ), y(τ) on each first half flight."""
-    e = b.p.restitution
-    f = forces[None, :, None]
-    ph = r["phase"]
-    eph = np.exp(1j * ph)[..., None]  # (K,F,2,1)
-    zh = b.zh[:, None, None, :]
-    zp = (f[..., None] * zh * eph).real
-    zdp = (f[..., None] * 1j * b.omega[:, None, None, None] * zh * eph).real
-    z0 = np.stack([r["x0"], np.ones_like(r["x0"])], axis=-1)
-    zd0 = np.stack([r["xdot0"], e * r["v"]], axis=-1)
-    ptm = b.phitm[:, None, None]
-    eta = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(ptm, zp.shape + (2,)), z0 - zp)
-    etad = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(ptm, zp.shape + (2,)), zd0 - zdp)
-    lam = b.lam[:, None, None, :]
-    amp = (etad - lam.conj() * eta) / (lam - lam.conj())
-    phi = b.phi[:, None, None]
-    dx = 2.0 * amp * phi[..., 0, :]
-    dy = 2.0 * amp * phi[..., 1, :]
-    px = f * b.zh[:, None, None, 0]
-    py = f * b.zh[:, None, None, 1]
-    return dx, dy, np.broadcast_to(lam, dx.shape), px * np.ones_like(ph), py * np.ones_like(ph)
+    """Exponential-sum coefficients of every coordinate on each first half flight.
+
+    Returns d (K, F, 2, N, m), referenced to τ₀, and the harmonic coefficients p
+    (K, F, 2, N): z_i(τ) = Re Σ_k d_ik e^{λ_k(τ−τ₀)} + Re(p_i e^{iωτ}).
+    """
+    f = forces[None, :, None, None]
+    eph = np.exp(1j * r["phase"])[..., None]  # (K,F,2,1)
+    sh = b.sh[:, None, None, :]
+    sp = (f * sh * eph).real
+    c = np.einsum("kmi,kfbi->kfbm", b.coef, r["state0"] - sp)
+    d = b.shape[:, None, None] * c[..., None, :]
+    n = b.ndof
+    p = np.broadcast_to(f * sh[..., :n], d.shape[:-1])
+    return d, p
+
+
+def _saltation(amat: np.ndarray, rmat: np.ndarray, stop: int, force: np.ndarray,
+               s_minus: np.ndarray) -> np.ndarray:
+    """S = R + (F⁺ − R F⁻) e_jᵀ / z'_j⁻, batched over the leading axes.
+
+    F∓ = A s∓ + ``force`` (the forcing term of the field at the impact time), s⁺ = R s⁻.
+    """
+    n = s_minus.shape[-1] // 2
+    f_minus = np.einsum("...ij,...j->...i", amat, s_minus) + force
+    s_plus = s_minus @ rmat.T
+    f_plus = np.einsum("...ij,...j->...i", amat, s_plus) + force
+    with np.errstate(divide="ignore", invalid="ignore"):
+        col = (f_plus - f_minus @ rmat.T) / s_minus[..., n + stop:n + stop + 1]
+    salt = np.broadcast_to(rmat, (*s_minus.shape[:-1], 2 * n, 2 * n)).copy()
+    salt[..., :, stop] += col
+    return salt
 
 
 def _multipliers(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray], which: np.ndarray):
-    """Eigenvalues κ of the half map K = −SΦ(Δ), shape (K, F, 2, 4), where ``which``."""
-    e = b.p.restitution
-    ux = b.u[0]
-    x0, xd0, v = r["x0"], r["xdot0"], r["v"]
-    f = np.broadcast_to(forces[None, :, None], x0.shape)
-    cos1 = -np.cos(r["phase"])  # forcing at the impact τ₀ + Δ (N odd)
-    zm = np.stack([-x0, -np.ones_like(x0)], axis=-1)
-    vm = np.stack([-xd0 + (1.0 + e) * ux * v, v], axis=-1)
-    vp = np.stack([-xd0, -e * v], axis=-1)
-    az = b.acc_z[:, None, None]
-    av = b.acc_v[:, None, None]
-    base = np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(az, zm.shape + (2,)), zm)
-    base = base + (f * cos1)[..., None] * b.acc_f
-    accm = base + np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(av, vm.shape + (2,)), vm)
-    accp = base + np.einsum("kfbij,kfbj->kfbi", np.broadcast_to(av, vp.shape + (2,)), vp)
-    fm = np.concatenate([vm, accm], axis=-1)
-    fp = np.concatenate([vp, accp], axis=-1)
-    uvec = np.array([0.0, 0.0, ux, 1.0])
-    rmat = np.eye(4) - (1.0 + e) * np.outer(uvec, [0.0, 0.0, 0.0, 1.0])
-    rfm = fm - (1.0 + e) * fm[..., 3:4] * uvec
-    with np.errstate(divide="ignore", invalid="ignore"):
-        col = (fp - rfm) / v[..., None]
-    salt = np.broadcast_to(rmat, x0.shape + (4, 4)).copy()
-    salt[..., :, 1] += col
+    """Eigenvalues κ of the half map K = −SΦ(Δ), shape (K, F, 2, 2N), where ``which``."""
+    n, j, e = b.ndof, b.stop, b.restitution
+    v = r["v"]
+    f = np.broadcast_to(forces[None, :, None], v.shape)
+    # The state just before the impact at −b: (−z₀, −z'₀ + (1+e) v u), z'_j⁻ = v.
+    s_minus = -r["state0"]
+    s_minus[..., n:] += ((1.0 + e) * v)[..., None] * b.direction
+    s_minus[..., n + j] = v
+    # Forcing at the impact τ₀ + Δ: ω(τ₀ + Δ) = phase + Nπ, N odd.
+    force = -(f[..., None] * (b.bf * np.exp(1j * r["phase"])[..., None])).real
+    salt = _saltation(b.amat[:, None, None], b.rmat, j, force, s_minus)
     kmat = -(salt @ b.trans[:, None, None])
     good = which & np.isfinite(kmat).all(axis=(-1, -2))
-    kap = np.full(x0.shape + (4,), np.nan + 0j)
+    kap = np.full(v.shape + (2 * n,), np.nan + 0j)
     if good.any():
         kap[good] = np.linalg.eigvals(kmat[good])
     return kap, kmat
 
 
+#: Constant C of the neutral test | |μ| − 1 | ≤ C ε ‖K‖₂ cond(V) (module notes).
+NEUTRAL_FACTOR = 16.0
+#: Only orbits with | |μ|max − 1 | below this get the (eigenvector) tolerance computed.
+_NEAR_UNIT = 1e-6
+
+
+def multiplier_tolerance(mats: np.ndarray, power: int = 1) -> np.ndarray:
+    """Accuracy of the computed multiplier moduli of (a stack of) matrices, for the neutral test.
+
+    Parameters
+    ----------
+    mats : ndarray (..., m, m)
+        Finite matrices whose eigenvalues (raised to ``power``) are the multipliers.
+    power : int
+        1 for the monodromy matrix itself, 2 for the half map K (μ = κ²).
+
+    Returns
+    -------
+    ndarray (...)
+        C·power·ε‖A‖₂ cond(V)/2 (C = ``NEUTRAL_FACTOR`` for power 2; dimensionless, ≥ 0;
+        ``inf`` for a numerically defective matrix, whose eigenvalues have no such bound).
+    """
+    mats = np.asarray(mats, dtype=float)
+    if mats.size == 0:
+        return np.zeros(mats.shape[:-2])
+    _, vecs = np.linalg.eig(mats)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        cond = np.linalg.cond(vecs)
+    norm = np.linalg.norm(mats, ord=2, axis=(-2, -1))
+    tol = 0.5 * power * NEUTRAL_FACTOR * np.finfo(float).eps * norm * cond
+    return np.where(np.isfinite(tol), tol, np.inf)
+
+
+def _stability_flags(max_mult: np.ndarray, mats: np.ndarray, power: int):
+    """(stable, neutral, tol) from the largest multiplier modulus and its matrices."""
+    tol = np.zeros(max_mult.shape)
+    near = np.abs(max_mult - 1.0) < _NEAR_UNIT  # False where NaN
+    if near.any():
+        tol[near] = multiplier_tolerance(mats[near], power)
+    neutral = near & (np.abs(max_mult - 1.0) <= tol)
+    stable = (max_mult < 1.0) & ~neutral
+    return stable, neutral, tol
+
+
 def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[str, np.ndarray]:
     """All orbit quantities for K speeds × F forces × 2 roots."""
     r = _roots(b, forces)
-    dx, dy, lam, px, py = _flight_coefficients(b, forces, r)
-    shape = r["x0"].shape
+    d, pc = _flight_coefficients(b, forces, r)
+    shape = r["v"].shape
+    n, j, gap = b.ndof, b.stop, b.gap
     t0 = r["phase"] / b.omega[:, None, None]
     t1 = t0 + b.span[:, None, None]
     om = np.broadcast_to(b.omega[:, None, None], shape)
-    exists = np.isfinite(r["x0"])
-    # A root with ẏ⁻ ≥ 0 arrives at the stop from outside: it is not a motion of the system,
+    exists = np.isfinite(r["v"])
+    # A root with v ≥ 0 arrives at the stop from outside: it is not a motion of the system,
     # so its flight is not scanned and its multipliers are not computed (left NaN).
     sign_ok = exists & (r["v"] < 0.0)
+    size = sign_ok.size
     sel = np.nonzero(sign_ok.ravel())[0]
-    interior = np.zeros(sign_ok.size, dtype=np.int8)
-    peak_x = np.full(sign_ok.size, np.nan)
-    loop_y = np.full(sign_ok.size, np.nan)
-    loop_t = np.full(sign_ok.size, np.nan)
+    interior = np.zeros(size, dtype=np.int8)
+    peak = np.full((size, n), np.nan)
+    loop = np.full(size, np.nan)
+    loop_t = np.full(size, np.nan)
     if sel.size:
-        flat = lambda a, m=1: np.ascontiguousarray(
-            a.reshape((sign_ok.size, m) if m > 1 else sign_ok.size)[sel])
-        res = scan_flights(flat(dx, 2), flat(dy, 2), flat(lam, 2), flat(px), flat(py),
-                           flat(om), flat(t0), flat(t1), _MAX_ZEROS)
-        interior[sel], peak_x[sel], loop_y[sel], loop_t[sel] = res
+        m = b.lam.shape[-1]
+        lam = np.broadcast_to(b.lam[:, None, None, :], shape + (m,))
+        flat = lambda a, *tail: np.ascontiguousarray(a.reshape((size, *tail))[sel])
+        # The scan works on the constrained coordinate scaled to stops at ±1.
+        dy, py = flat(d[..., j, :], m) / gap, flat(pc[..., j]) / gap
+        free = [i for i in range(n) if i != j]
+        for c, i in enumerate(free or [j]):
+            res = scan_flights(flat(d[..., i, :], m), dy, flat(lam, m), flat(pc[..., i]), py,
+                               flat(om), flat(t0), flat(t1), _MAX_ZEROS)
+            if i != j:
+                peak[sel, i] = res[1]
+            if c == 0:
+                interior[sel], loop[sel], loop_t[sel] = res[0], gap * res[2], res[3]
+        peak[sel, j] = gap * np.maximum(1.0, loop[sel] / gap)
     out = dict(r)
     out.update(
         t0=t0, exists=exists, sign_ok=sign_ok,
         physical=sign_ok & (interior.reshape(shape) == 1),
-        peak_x=peak_x.reshape(shape), loop_y=loop_y.reshape(shape),
-        loop_t=loop_t.reshape(shape), ydot0=b.p.restitution * r["v"],
+        peak=peak.reshape(shape + (n,)), loop=loop.reshape(shape),
+        loop_t=loop_t.reshape(shape),
     )
-    out["peak_y"] = np.maximum(1.0, out["loop_y"])
+    if b.params is not None:  # the paper's names
+        s0 = r["state0"]
+        out.update(x0=s0[..., 0], xdot0=s0[..., 2], ydot0=s0[..., 3], peak_x=out["peak"][..., 0],
+                   peak_y=out["peak"][..., 1], loop_y=out["loop"])
     if stability:
         kap, kmat = _multipliers(b, forces, r, sign_ok)
         # Sort by modulus, largest first, so multipliers[..., 0] decides stability.
@@ -352,7 +485,10 @@ def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[
         out["half_map"] = kmat
         out["multipliers"] = kap**2
         out["max_multiplier"] = np.abs(kap[..., 0]) ** 2
-        out["stable"] = exists & (out["max_multiplier"] < 1.0)
+        stable, neutral, tol = _stability_flags(out["max_multiplier"], kmat, 2)
+        out["stable"] = exists & stable
+        out["neutral"] = exists & neutral
+        out["multiplier_tol"] = tol
     return out
 
 
@@ -365,31 +501,39 @@ class Orbit:
 
     Attributes
     ----------
-    params : Parameters
+    params : Parameters or None
+        The paper's parameters (None for an orbit of a
+        :class:`~tunedimpact.structures.Structure`, see ``structure``).
     sigma : float
         Rotor speed σ.
     times : ndarray (k,)
         Impact times τ_i (dimensionless), increasing, within one cycle.
-    states : ndarray (k, 4)
-        States (x, y, ẋ, ẏ) just *after* each impact; y = ±1.
+    states : ndarray (k, 2N)
+        States (z, z') just *after* each impact ((x, y, ẋ, ẏ) for the paper, y = ±1); the
+        constrained coordinate on its stop.
     stops : ndarray (k,) of int
         +1 or −1, the stop hit at each impact.
     periods : int
         Forcing periods per cycle k' (the cycle lasts k'·T, T = 2π/(nσ)).
-    multipliers : ndarray (4,) complex
+    multipliers : ndarray (2N,) complex
         Floquet multipliers (eigenvalues of the monodromy matrix over k'·T), largest first.
     physical : bool
         Every flight stays strictly inside the stops (Eq. 16), every impact arrives towards
         its stop and leaves it.
     stable : bool
-        All multipliers inside the unit circle.
+        All multipliers inside the unit circle by more than their computed accuracy.
     peak_x : float
-        max |x| over the cycle.
+        max |x| over the cycle (for a structure: of its first free coordinate).
     residual : float
         Max-norm of the periodicity conditions at the solution.
+    neutral : bool
+        The largest multiplier is on the unit circle to its computed accuracy (e = 1
+        undamped elliptic orbits; module notes): neither ``stable`` nor unstable.
+    structure : Structure or None
+        The structure of an orbit of :func:`periodic_orbit` on a structure (else None).
     """
 
-    params: Parameters
+    params: Parameters | None
     sigma: float
     times: np.ndarray
     states: np.ndarray
@@ -400,20 +544,32 @@ class Orbit:
     stable: bool
     peak_x: float
     residual: float
+    neutral: bool = False
+    structure: Any = None
+
+    @property
+    def system(self) -> Any:
+        """What the orbit belongs to: ``structure`` if set, else ``params``."""
+        return self.structure if self.structure is not None else self.params
+
+    @property
+    def stability(self) -> str:
+        """``"stable"``, ``"neutral"`` or ``"unstable"`` (see ``stable`` and ``neutral``)."""
+        return "stable" if self.stable else "neutral" if self.neutral else "unstable"
 
     @property
     def period_time(self) -> float:
         """Duration of the cycle, k'·2π/(nσ)."""
-        return self.periods * 2.0 * math.pi / (self.params.order * self.sigma)
+        return self.periods * 2.0 * math.pi / (self.system.order * self.sigma)
 
     def monodromy(self) -> np.ndarray:
-        """Monodromy matrix Π S_i Φ(Δ_i) based just after the first impact (4×4)."""
-        return _general_monodromy(self.params, self.sigma, self.times, self.states, self.stops,
-                                  self.periods)
+        """Monodromy matrix Π S_i Φ(Δ_i) based just after the first impact (2N×2N)."""
+        return _monodromy(_flight_model(self.system, self.sigma), self.times, self.states,
+                          self.periods)
 
     def trajectory(self, points: int = 400) -> xr.Dataset:
         """The closed-form motion over one cycle, sampled at ``points`` times per flight."""
-        fm = _flight_model(self.params, self.sigma)
+        fm = _flight_model(self.system, self.sigma)
         k = len(self.times)
         ts, ss = [], []
         for i in range(k):
@@ -469,18 +625,26 @@ class SymmetricOrbit(Orbit):
 
 
 def _trajectory_dataset(t: np.ndarray, s: np.ndarray, orbit: Orbit) -> xr.Dataset:
-    names = [("x", "blade angle x = θ/ψ₀"), ("y", "absorber angle y = ψ/ψ₀"),
-             ("xdot", "blade velocity ẋ"), ("ydot", "absorber velocity ẏ")]
-    data = {nm: ("tau", s[:, i], {"long_name": ln, "units": "psi0" if i < 2 else "psi0 omega0"})
-            for i, (nm, ln) in enumerate(names)}
-    attrs = dict(orbit.params.to_attrs())
+    st = orbit.structure
+    if st is None:
+        names = [("x", "blade angle x = θ/ψ₀", "psi0"), ("y", "absorber angle y = ψ/ψ₀", "psi0"),
+                 ("xdot", "blade velocity ẋ", "psi0 omega0"),
+                 ("ydot", "absorber velocity ẏ", "psi0 omega0")]
+        attrs = dict(orbit.params.to_attrs())
+        tau = cf_attrs("time τ = ω₀t", "1/omega0")
+    else:
+        names = [(nm, nm, un) for nm, un in zip(st.names, st.units, strict=True)]
+        names += [(f"{nm}_dot", f"rate d{nm}/dτ", un)
+                  for nm, un in zip(st.names, st.units, strict=True)]
+        attrs = {k: v for k, v in st.attrs.items() if isinstance(v, str | int | float)}
+        tau = cf_attrs("time τ", "1")
+    data = {nm: ("tau", s[:, i], cf_attrs(ln, un)) for i, (nm, ln, un) in enumerate(names)}
     attrs.update(sigma=float(orbit.sigma), periods=int(orbit.periods))
-    return xr.Dataset(data, coords={"tau": ("tau", t, {"long_name": "time τ = ω₀t"})},
-                      attrs=attrs)
+    return xr.Dataset(data, coords={"tau": ("tau", t, tau)}, attrs=attrs)
 
 
 def symmetric_orbit_arrays(
-    params: Parameters, sigma: Any, forces: Any, period: int = 1, *, stability: bool = True
+    params: Parameters | Any, sigma: Any, forces: Any, period: int = 1, *, stability: bool = True
 ) -> dict[str, np.ndarray]:
     """Every symmetric orbit on a σ × force grid as plain arrays (the fast path).
 
@@ -489,8 +653,9 @@ def symmetric_orbit_arrays(
 
     Parameters
     ----------
-    params : Parameters
-        μ > 0 (``params.force`` is ignored).
+    params : Parameters or Structure
+        μ > 0 (``params.force`` is ignored), or a structure with the half-period symmetry
+        (its forcing amplitude is ignored).
     sigma : array_like
         Rotor speeds σ > 0, shape (K,).
     forces : array_like
@@ -506,13 +671,16 @@ def symmetric_orbit_arrays(
         Arrays of shape (K, F, 2) (two roots per point; NaN where a root does not exist):
         ``phase``, ``x0``, ``xdot0``, ``ydot0``, ``v`` (ẏ⁻), ``peak_x``, ``peak_y``,
         ``sign_ok``, ``physical``, ``stable``, ``max_multiplier``, … as in
-        :func:`response_curve`.
+        :func:`response_curve`; for every system also ``state0`` (…, 2N), ``peak``
+        (…, N, max |z_i| per coordinate) and ``loop`` (the constrained coordinate's largest
+        interior |z_j|), the paper's names only for Parameters.
     """
-    params.require_impacting()
+    make_batch, _, _ = _system_batch(params)
     fs = np.atleast_1d(np.asarray(forces, dtype=float))
     if fs.ndim != 1 or not np.all(np.isfinite(fs)) or np.any(fs < 0):
         raise ParameterError("forces", fs.tolist()[:4], "a 1-D array of finite f >= 0")
-    return _evaluate(_batch(params, sigma, check_period(period)), fs, stability=stability)
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
+    return _evaluate(make_batch(sig, check_period(period)), fs, stability=stability)
 
 
 def symmetric_orbits(
@@ -576,6 +744,7 @@ def _make_symmetric(p, b, out, k, j, br, f) -> SymmetricOrbit:
         params=pf, sigma=float(b.sigma[k]), times=np.array([t0, t0 + span]),
         states=np.stack([s0, -s0]), stops=np.array([1, -1]), periods=b.period,
         multipliers=kap**2, physical=bool(out["physical"][idx]), stable=bool(out["stable"][idx]),
+        neutral=bool(out["neutral"][idx]),
         peak_x=float(out["peak_x"][idx]), residual=_symmetric_residual(b, k, f, x0, xd0, v,
                                                                        float(out["phase"][idx])),
         period_n=b.period, branch=br, phase=float(out["phase"][idx]), x0=x0, xdot0=xd0,
@@ -592,8 +761,8 @@ def _symmetric_residual(b: _Batch, k, f, x0, xd0, v, phase) -> float:
 
 def _matching_system(b: _Batch, k: int) -> tuple[np.ndarray, np.ndarray]:
     """(H, r) at speed index k, rebuilt from Φ and the null-space data (for residuals)."""
-    e = b.p.restitution
-    ux = b.u[0]
+    e = b.restitution
+    ux = b.direction[0]
     trans = b.trans[k]
     sh = np.concatenate([b.zh[k], 1j * b.omega[k] * b.zh[k]])
     ipf = np.eye(4) + trans
@@ -610,9 +779,64 @@ def _matching_system(b: _Batch, k: int) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------------------
 # response curves
 # ---------------------------------------------------------------------------------------
+def _is_structure(system: Any) -> bool:
+    from .structures import Structure
+
+    return isinstance(system, Structure)
+
+
+def _orbit_grid(make_batch, sigma: Any, forces: Any, several: bool, period: Any,
+                stability: bool):
+    """Validated grid, forces and periods, and every period's orbits joined on ``branch``.
+
+    ``make_batch(sigma, N)`` is the σ-only work of the system (:class:`_Batch`); the rest is
+    the same for the paper's parameters and for any structure.
+    """
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
+    if sig.ndim != 1:
+        raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
+    fs = np.atleast_1d(np.asarray(forces, dtype=float))
+    for fi in fs:
+        check_range("force", fi, 0.0)
+    periods = [check_period(period)] if np.ndim(period) == 0 else [check_period(q) for q in period]
+    parts: dict[str, list[np.ndarray]] = {}
+    for n in periods:
+        out = _evaluate(make_batch(sig, n), fs, stability=stability)
+        for key, val in out.items():
+            if key not in ("half_map", "kappa", "disc"):
+                parts.setdefault(key, []).append(val)
+    cat = {k: np.concatenate(v, axis=2) for k, v in parts.items()}
+    return sig, fs, periods, several, cat
+
+
+def _flag_variables(cat: dict[str, np.ndarray], dims: tuple[str, ...], sign_text: str
+                    ) -> dict[str, Any]:
+    """The flags and multipliers of a response curve (the same for every system)."""
+    data: dict[str, Any] = {}
+    for key, ln in (("exists", "root of the matching conditions exists"),
+                    ("sign_ok", sign_text),
+                    ("physical", "non-penetrating (Eq. 16) and sign conditions"),
+                    ("stable", "all Floquet multipliers inside the unit circle"),
+                    ("neutral", "largest Floquet multiplier on the unit circle to its "
+                                "computed accuracy (neither stable nor unstable)")):
+        if key in cat:
+            data[key] = cf_variable(cat[key].astype(np.int8), dims, ln)
+    if "multipliers" in cat:
+        data["max_multiplier"] = cf_variable(cat["max_multiplier"], dims,
+                                             "largest Floquet multiplier modulus", "1")
+        data["multiplier_tol"] = cf_variable(
+            cat["multiplier_tol"], dims, "computed accuracy of max_multiplier for the neutral "
+            "test (0 where |max_multiplier - 1| >= 1e-6)", "1")
+        data["multiplier_real"] = cf_variable(cat["multipliers"].real, dims + ("multiplier",),
+                                              "Floquet multipliers (real part), largest first")
+        data["multiplier_imag"] = cf_variable(cat["multipliers"].imag, dims + ("multiplier",),
+                                              "Floquet multipliers (imaginary part)")
+    return data
+
+
 
 def response_curve(
-    params: Parameters,
+    params: Parameters | Any,
     sigma: Any,
     forces: Any = None,
     *,
@@ -623,7 +847,14 @@ def response_curve(
 
     Parameters
     ----------
-    params : Parameters
+    params : Parameters or Structure
+        The paper's parameters, or any structure with the half-period symmetry (one
+        constrained coordinate with stops ±b,
+        :func:`tunedimpact.structural_orbits.check_symmetric`): its curve is
+        :func:`tunedimpact.structural_orbits.symmetric_orbits` with the linear references (``state0``, ``v``, ``peak`` and
+        ``loop`` by the structure's coordinates, ``Z_linear``, ``Z_locked``, ``a_cr``), with
+        the same flags and multipliers; a paper_blade structure gives the paper's orbits
+        (the σ-only work differs by rounding, module :mod:`tunedimpact.structural_orbits`).
     sigma : array_like
         σ > 0, one-dimensional.
     forces : float or array_like, optional
@@ -641,35 +872,26 @@ def response_curve(
         Dimensions ``sigma``, ``branch`` (+ ``force`` if several, + ``multiplier``).
         Orbit variables (NaN where the root does not exist): ``phase`` (nστ₀ mod 2π), ``t0``,
         ``x0``, ``xdot0``, ``ydot0``, ``ydot_minus``, ``peak_x``, ``peak_y``, ``loop_y``,
-        ``exists``, ``sign_ok``, ``physical``, ``stable`` (int8 flags), ``max_multiplier``,
+        ``exists``, ``sign_ok``, ``physical``, ``stable``, ``neutral`` (int8 flags; an orbit
+        is stable, neutral — |μ|max = 1 to ``multiplier_tol``, the e = 1 undamped case —
+        or unstable), ``max_multiplier``, ``multiplier_tol``,
         ``multiplier_real`` / ``multiplier_imag``. Linear references on ``sigma`` (and
         ``force``): ``X_linear``, ``Y_linear`` (non-impacting amplitudes |X|, |Y|),
-        ``f_cr`` (impact threshold, f/|Y|), ``impacts_required`` (|Y| > 1),
+        ``f_cr`` (impact threshold f/|Y| with the parameters' damping, the rule of
+        :func:`tunedimpact.linear.critical_force`), ``impacts_required`` (|Y| > 1),
         ``X_locked`` (absorber-locked |x|, Section 3.1).
     """
     from . import linear
 
+    if _is_structure(params):
+        from .structural_orbits import symmetric_orbits as structure_orbits
+
+        return structure_orbits(params, sigma, forces, period=period, stability=stability,
+                                references=True)
     params.require_impacting()
-    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
-    if sig.ndim != 1:
-        raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
-    several = forces is not None and np.ndim(forces) > 0
-    fs = np.atleast_1d(np.asarray(params.force if forces is None else forces, dtype=float))
-    for fi in fs:
-        check_range("force", fi, 0.0)
-    periods = [check_period(period)] if np.ndim(period) == 0 else [check_period(q) for q in period]
-    parts: dict[str, list[np.ndarray]] = {}
-    for n in periods:
-        b = _batch(params, sig, n)
-        out = _evaluate(b, fs, stability=stability)
-        for key in ("phase", "t0", "x0", "xdot0", "ydot0", "v", "peak_x", "peak_y", "loop_y",
-                    "exists", "sign_ok", "physical"):
-            parts.setdefault(key, []).append(out[key])
-        if stability:
-            parts.setdefault("stable", []).append(out["stable"])
-            parts.setdefault("max_multiplier", []).append(out["max_multiplier"])
-            parts.setdefault("mult", []).append(out["multipliers"])
-    cat = {k: np.concatenate(v, axis=2) for k, v in parts.items()}
+    sig, fs, periods, several, cat = _orbit_grid(
+        lambda sg, n: _batch(params, sg, n), sigma, params.force if forces is None else forces,
+        forces is not None and np.ndim(forces) > 0, period, stability)
     dims = ("sigma", "force", "branch")
     names = {
         "phase": ("forcing phase nστ₀ mod 2π at the +1 impact", "rad"),
@@ -681,23 +903,11 @@ def response_curve(
         "peak_x": ("peak blade amplitude max|x| over the cycle", "psi0"),
         "peak_y": ("peak absorber amplitude max|y| over the cycle", "psi0"),
         "loop_y": ("largest |y| at an interior stationary point", "psi0"),
-        "max_multiplier": ("largest Floquet multiplier modulus", "1"),
     }
     data: dict[str, Any] = {}
     for key, (ln, un) in names.items():
-        if key in cat:
-            data["ydot_minus" if key == "v" else key] = cf_variable(cat[key], dims, ln, un)
-    for key, ln in (("exists", "root of the matching conditions exists"),
-                    ("sign_ok", "ẏ⁻ < 0 (arrives at the stop from inside)"),
-                    ("physical", "non-penetrating (Eq. 16) and sign conditions"),
-                    ("stable", "all Floquet multipliers inside the unit circle")):
-        if key in cat:
-            data[key] = cf_variable(cat[key].astype(np.int8), dims, ln)
-    if stability:
-        data["multiplier_real"] = cf_variable(cat["mult"].real, dims + ("multiplier",),
-                                      "Floquet multipliers (real part), largest first")
-        data["multiplier_imag"] = cf_variable(cat["mult"].imag, dims + ("multiplier",),
-                                      "Floquet multipliers (imaginary part)")
+        data["ydot_minus" if key == "v" else key] = cf_variable(cat[key], dims, ln, un)
+    data.update(_flag_variables(cat, dims, "ẏ⁻ < 0 (arrives at the stop from inside)"))
     # Linear references: proportional to f, computed once at f = 1.
     xc, yc = linear.complex_amplitudes(params, sig, force=1.0)
     xa, ya = np.abs(xc), np.abs(yc)
@@ -708,19 +918,22 @@ def response_curve(
                            "non-impacting absorber amplitude |Y|", "psi0")
     data["impacts_required"] = cf_variable((np.outer(ya, fs) > 1.0).astype(np.int8), ("sigma", "force"),
                                    "|Y| > 1: the linear response would hit the stops")
-    with np.errstate(divide="ignore"):
-        data["f_cr"] = cf_variable(1.0 / ya, ("sigma",), "impact threshold f_cr = f/|Y|")
+    # The rule of linear.critical_force: |Y| with the parameters' own damping.
+    data["f_cr"] = cf_variable(
+        linear.critical_force(params, sig), ("sigma",),
+        f"impact threshold f_cr = f/|Y| "
+        f"({'damped' if params.damping != (0.0, 0.0) else 'undamped'}, the parameters' damping)",
+    )
     data["X_locked"] = cf_variable(np.outer(ref, fs), ("sigma", "force"),
                            "blade amplitude with the absorber locked |X_ref|", "psi0")
     br_period = np.repeat(periods, 2)
     br_root = np.tile([0, 1], len(periods))
     coords = {
-        "sigma": ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"}),
-        "force": ("force", fs, {"long_name": "force amplitude f"}),
-        "branch": ("branch", np.arange(2 * len(periods)),
-                   {"long_name": "root index (2 per period N)"}),
-        "period_n": ("branch", br_period, {"long_name": "N, half-periods per flight"}),
-        "root": ("branch", br_root, {"long_name": "0: larger impact speed, 1: smaller"}),
+        "sigma": ("sigma", sig, cf_attrs("rotor speed σ = Ω/ω₀", "omega0")),
+        "force": ("force", fs, cf_attrs("force amplitude f = F₀L/(K_t ψ₀)")),
+        "branch": ("branch", np.arange(2 * len(periods)), cf_attrs("root index (2 per period N)")),
+        "period_n": ("branch", br_period, cf_attrs("N, half-periods per flight")),
+        "root": ("branch", br_root, cf_attrs("0: larger impact speed, 1: smaller")),
     }
     attrs = dict(params.to_attrs())
     attrs["title"] = "Symmetric impacting orbits vs rotor speed"
@@ -733,15 +946,43 @@ def response_curve(
 # ---------------------------------------------------------------------------------------
 # bifurcations
 # ---------------------------------------------------------------------------------------
-def _point(params: Parameters, sigma: float, period: int, stability: bool = True):
-    b = _batch(params, np.array([sigma]), period)
-    return b, _evaluate(b, np.array([params.force]), stability=stability)
+def _system_batch(system: Any):
+    """(σ, N) ↦ the σ-only work of ``system``, its force level and the normalised
+    linear-response gap |Z_j(σ)|/b − 1 (the grazing check), for Parameters or a Structure."""
+    if _is_structure(system):
+        from . import structural_linear as sl
+        from .structural_orbits import check_symmetric, structure_batch
+
+        j, b = check_symmetric(system)
+        return (lambda sg, n: structure_batch(system, sg, n), system.forcing.amplitude,
+                lambda x: float(np.abs(sl.complex_amplitudes(system, x)[j])) / b - 1.0)
+    from . import linear
+
+    system.require_impacting()
+    return (lambda sg, n: _batch(system, sg, n), system.force,
+            lambda x: float(np.abs(linear.complex_amplitudes(system, x)[1])) - 1.0)
+
+
+def _point(make_batch, force: float, sigma: float, period: int, stability: bool = True):
+    b = make_batch(np.array([sigma]), period)
+    return b, _evaluate(b, np.array([force]), stability=stability)
 
 
 def _brent(fun, a: float, b: float) -> float:
+    """The root of ``fun`` in [a, b]; NaN where ``fun`` is NaN inside the bracket.
+
+    A sign change between two grid points whose function is undefined somewhere between
+    them (the branch ends there, as happens on a coarse grid for long periods N) is no
+    crossing: the caller skips it.
+    """
     from scipy.optimize import brentq
 
-    return float(brentq(fun, a, b, xtol=1e-15, rtol=1e-15, maxiter=200))
+    try:
+        return float(brentq(fun, a, b, xtol=1e-15, rtol=1e-15, maxiter=200))
+    except ValueError as exc:
+        if "NaN" in str(exc):
+            return math.nan
+        raise
 
 
 def _classify(kappa: complex) -> str:
@@ -753,7 +994,7 @@ def _classify(kappa: complex) -> str:
 
 
 def locate_bifurcations(
-    params: Parameters, sigma: Any, *, period: int = 1, curve: xr.Dataset | None = None
+    params: Parameters | Any, sigma: Any, *, period: int = 1, curve: xr.Dataset | None = None
 ) -> list[dict[str, Any]]:
     """Locate the bifurcations of the symmetric orbits on a σ interval to ~1e-12.
 
@@ -771,7 +1012,10 @@ def locate_bifurcations(
 
     Parameters
     ----------
-    params : Parameters
+    params : Parameters or Structure
+        The paper's parameters, or any structure with the half-period symmetry
+        (:func:`tunedimpact.structural_orbits.check_symmetric`); for a structure the
+        velocity is z'_j⁻, the loop |z_j| and the linear check |Z_j(σ)| = b.
     sigma : array_like
         Increasing grid, fine enough to separate neighbouring events.
     period : int
@@ -787,17 +1031,18 @@ def locate_bifurcations(
         NaN), ``physical_below`` / ``physical_above`` and ``stable_below`` /
         ``stable_above`` (the orbit at σ(1 ∓ 10⁻⁶)) and ``note``; sorted by σ.
     """
-    from . import linear
-
+    make_batch, force, ygap = _system_batch(params)
     n = check_period(period)
     sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float)
     if np.any(np.diff(sig) <= 0):
         raise ParameterError("sigma", "grid", "strictly increasing")
     ds = curve if curve is not None else response_curve(params, sig, period=n)
+    paper = not _is_structure(params)
+    v_key, loop_key = ("ydot_minus", "loop_y") if paper else ("v", "loop")
     recs: list[dict[str, Any]] = []
 
     def at(s: float, key: str, br: int) -> float:
-        _, out = _point(params, s, n, stability=key in ("max_multiplier",))
+        _, out = _point(make_batch, force, s, n, stability=key in ("max_multiplier",))
         return float(out[key][0, 0, br])
 
     def add(kind, s, br, resid, note="", mult=complex(np.nan, np.nan)):
@@ -806,7 +1051,7 @@ def locate_bifurcations(
         # The orbit's flags just below and just above the event (at the root they are
         # borderline by definition).
         for side, ds_ in (("below", -1e-6), ("above", 1e-6)):
-            _, out = _point(params, s * (1.0 + ds_), n)
+            _, out = _point(make_batch, force, s * (1.0 + ds_), n)
             rec[f"physical_{side}"] = bool(out["physical"][0, 0, j])
             rec[f"stable_{side}"] = bool(out["stable"][0, 0, j])
         recs.append(rec)
@@ -816,39 +1061,47 @@ def locate_bifurcations(
         return np.nonzero(ok & (np.sign(values[:-1]) * np.sign(values[1:]) < 0))[0]
 
     # Folds: discriminant of the quadratic (branch independent).
-    b = _batch(params, sig, n)
-    r = _roots(b, np.array([params.force]))
+    b = make_batch(sig, n)
+    gap = b.gap
+    r = _roots(b, np.array([force]))
     disc = np.where(b.regular, r["disc"][:, 0], np.nan)
     for i in brackets(disc):
-        s = _brent(lambda x: float(_roots(_batch(params, np.array([x]), n),
-                                          np.array([params.force]))["disc"][0, 0]),
+        s = _brent(lambda x: float(_roots(make_batch(np.array([x]), n),
+                                          np.array([force]))["disc"][0, 0]),
                    sig[i], sig[i + 1])
-        add("fold", s, -1, float(_roots(_batch(params, np.array([s]), n),
-                                        np.array([params.force]))["disc"][0, 0]),
+        if math.isnan(s):
+            continue
+        add("fold", s, -1, float(_roots(make_batch(np.array([s]), n),
+                                        np.array([force]))["disc"][0, 0]),
             note="two symmetric orbits merge (discriminant = 0)", mult=complex(1.0, 0.0))
     for br in range(2):
-        v = ds["ydot_minus"].values[:, br]
+        v = ds[v_key].values[:, br]
         for i in brackets(v):
             s = _brent(lambda x, br=br: at(x, "v", br), sig[i], sig[i + 1])
-            yabs = lambda x: float(np.abs(linear.complex_amplitudes(params, x)[1])) - 1.0
+            if math.isnan(s):
+                continue
             s_y = math.nan
-            if np.sign(yabs(sig[i])) != np.sign(yabs(sig[i + 1])):
-                s_y = _brent(yabs, sig[i], sig[i + 1])
+            if np.sign(ygap(sig[i])) != np.sign(ygap(sig[i + 1])):
+                s_y = _brent(ygap, sig[i], sig[i + 1])
             add("grazing_saddle_node", s, br, at(s, "v", br),
                 note=f"zero-velocity impact; |Y(sigma)| = 1 at {s_y:.13f}")
             recs[-1]["sigma_Y1"] = s_y
-        h = ds["loop_y"].values[:, br] - 1.0
-        h = np.where(ds["loop_y"].values[:, br] > 0, h, np.nan)
+        h = ds[loop_key].values[:, br] / gap - 1.0
+        h = np.where(ds[loop_key].values[:, br] > 0, h, np.nan)
         for i in brackets(h):
-            s = _brent(lambda x, br=br: at(x, "loop_y", br) - 1.0, sig[i], sig[i + 1])
-            res = at(s, "loop_y", br) - 1.0
+            s = _brent(lambda x, br=br: at(x, "loop", br) / gap - 1.0, sig[i], sig[i + 1])
+            if math.isnan(s):
+                continue
+            res = at(s, "loop", br) / gap - 1.0
             if abs(res) < 1e-9:
                 add("grazing_loop", s, br, res,
                     note="interior loop of y touches a stop (y = ±1, ẏ = 0)")
         mm = ds["max_multiplier"].values[:, br] - 1.0
         for i in brackets(mm):
             s = _brent(lambda x, br=br: at(x, "max_multiplier", br) - 1.0, sig[i], sig[i + 1])
-            _, out = _point(params, s, n)
+            if math.isnan(s):
+                continue
+            _, out = _point(make_batch, force, s, n)
             kap = complex(out["kappa"][0, 0, br, 0])
             kind = _classify(kap)
             add(kind, s, br, float(out["max_multiplier"][0, 0, br]) - 1.0,
@@ -877,17 +1130,26 @@ def bifurcations_dataset(records: list[dict[str, Any]]) -> xr.Dataset:
     mult = np.asarray(get("multiplier", complex(np.nan, np.nan)), dtype=complex).reshape(n)
     return xr.Dataset(
         {
-            "kind": ("event", np.asarray(get("kind", ""), dtype=str)),
-            "sigma": ("event", np.asarray(get("sigma"), dtype=float)),
-            "branch": ("event", np.asarray(get("branch", -1), dtype=int)),
-            "residual": ("event", np.asarray(get("residual"), dtype=float)),
-            "multiplier_real": ("event", mult.real),
-            "multiplier_imag": ("event", mult.imag),
-            "physical_below": ("event", np.asarray(get("physical_below", False), dtype=np.int8)),
-            "physical_above": ("event", np.asarray(get("physical_above", False), dtype=np.int8)),
-            "stable_below": ("event", np.asarray(get("stable_below", False), dtype=np.int8)),
-            "stable_above": ("event", np.asarray(get("stable_above", False), dtype=np.int8)),
-            "note": ("event", np.asarray(get("note", ""), dtype=str)),
+            "kind": ("event", np.asarray(get("kind", ""), dtype=str),
+                     {"long_name": "bifurcation kind"}),
+            "sigma": ("event", np.asarray(get("sigma"), dtype=float),
+                      cf_attrs("rotor speed σ of the bifurcation", "omega0")),
+            "branch": ("event", np.asarray(get("branch", -1), dtype=int),
+                       cf_attrs("root index of the bifurcating branch (-1: none)")),
+            "residual": ("event", np.asarray(get("residual"), dtype=float),
+                         cf_attrs("residual of the bifurcation condition at sigma")),
+            "multiplier_real": ("event", mult.real, cf_attrs("critical Floquet multiplier (real part)")),
+            "multiplier_imag": ("event", mult.imag,
+                                cf_attrs("critical Floquet multiplier (imaginary part)")),
+            "physical_below": ("event", np.asarray(get("physical_below", False), dtype=np.int8),
+                               cf_attrs("branch physical just below sigma (0/1)")),
+            "physical_above": ("event", np.asarray(get("physical_above", False), dtype=np.int8),
+                               cf_attrs("branch physical just above sigma (0/1)")),
+            "stable_below": ("event", np.asarray(get("stable_below", False), dtype=np.int8),
+                             cf_attrs("branch stable just below sigma (0/1)")),
+            "stable_above": ("event", np.asarray(get("stable_above", False), dtype=np.int8),
+                             cf_attrs("branch stable just above sigma (0/1)")),
+            "note": ("event", np.asarray(get("note", ""), dtype=str), {"long_name": "note"}),
         },
         attrs={"title": "Bifurcations of the symmetric orbits"},
     )
@@ -917,7 +1179,7 @@ def orbit_curve(
     -------
     xarray.Dataset
         Variables ``x``, ``y``, ``xdot``, ``ydot`` on ``tau``; attrs include ``physical``,
-        ``stable`` (0/1) and ``branch``. Raises ParameterError if the root does not exist.
+        ``stable``, ``neutral`` (0/1) and ``branch``. Raises ParameterError if the root does not exist.
     """
     orbits = symmetric_orbits(params, float(sigma), period)
     match = [o for o in orbits if o.branch == branch]
@@ -925,7 +1187,8 @@ def orbit_curve(
         raise ParameterError("sigma", sigma, f"a speed where symmetric branch {branch} exists")
     o = match[0]
     ds = o.trajectory(points)
-    ds.attrs.update(branch=branch, physical=int(o.physical), stable=int(o.stable))
+    ds.attrs.update(branch=branch, physical=int(o.physical), stable=int(o.stable),
+                    neutral=int(o.neutral))
     return ds
 
 
@@ -935,13 +1198,16 @@ def orbit_curve(
 _FLIGHT_CACHE: dict[tuple, FlightModel] = {}
 
 
-def _flight_model(p: Parameters, sigma: float) -> FlightModel:
-    key = (p, float(sigma))
+def _flight_model(system: Any, sigma: float) -> FlightModel:
+    """The exact flight of the paper's parameters or of a structure at σ (cached)."""
+    key = (system, float(sigma))
     fm = _FLIGHT_CACHE.get(key)
     if fm is None:
         if len(_FLIGHT_CACHE) > 64:
             _FLIGHT_CACHE.clear()
-        fm = FlightModel.build(LinearSystem.from_parameters(p, float(sigma)))
+        sysm = (system.at(float(sigma)) if _is_structure(system)
+                else LinearSystem.from_parameters(system, float(sigma)))
+        fm = FlightModel.build(sysm)
         _FLIGHT_CACHE[key] = fm
     return fm
 
@@ -959,125 +1225,144 @@ def _fly(fm: FlightModel, t0: float, s0: np.ndarray, t1: float) -> np.ndarray:
     return fm.state(t0, s0, np.array([t1]))[0]
 
 
-def _reset(p: Parameters) -> tuple[np.ndarray, np.ndarray]:
-    ux = impact_direction(p)[0]
-    uvec = np.array([0.0, 0.0, ux, 1.0])
-    rmat = np.eye(4) - (1.0 + p.restitution) * np.outer(uvec, [0.0, 0.0, 0.0, 1.0])
-    return rmat, uvec
+def _system_reset(sysm: LinearSystem) -> np.ndarray:
+    return _reset_matrix(sysm.restitution, np.asarray(sysm.direction, dtype=float), sysm.stop)
 
 
-def saltation_matrix(flight_model: FlightModel, params: Parameters, t: Any,
+def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
                      s_minus: Any) -> np.ndarray:
-    """Saltation matrix S of an impact of the absorber on a stop (y = ±1).
+    """Saltation matrix S of an impact of the constrained coordinate on a stop.
 
-    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻), with R the linear impact reset of ``params`` (the
-    restitution law on ẏ with the coupled jump of ẋ), F∓ = A s∓ + b cos(ωτ) the vector field
-    just before and just after the impact, s⁺ = R s⁻, and the impact surface h = y ∓ 1, so
-    ∇h = e_y and ∇h·F⁻ = ẏ⁻. It maps a perturbation of the state just before the impact to
-    the perturbation just after it, accounting for the shift of the impact time; the Floquet
-    multipliers of :mod:`tunedimpact.orbits` and the Lyapunov exponent of
+    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻), with R the linear impact reset (the restitution law
+    on z'_j with the coupled jump of the other velocities along the impact direction u),
+    F∓ = A s∓ + b cos(ωτ) the vector field just before and just after the impact,
+    s⁺ = R s⁻, and the impact surface h = z_j − stop, so ∇h = e_j and ∇h·F⁻ = z'_j⁻. It maps
+    a perturbation of the state just before the impact to the perturbation just after it,
+    accounting for the shift of the impact time; the Floquet multipliers of
+    :mod:`tunedimpact.orbits` (symmetric orbits and shooting) and the Lyapunov exponent of
     :func:`tunedimpact.sweeps.lyapunov_exponent` are products of S and flight transitions.
 
     Parameters
     ----------
     flight_model : tunedimpact.flight.FlightModel
-        The flight of the system at the rotor speed (A, b, ω and phase).
-    params : Parameters
-        The system (restitution and impact law define R).
+        The flight of the system at the rotor speed (A, b, ω, phase, and the impact law of
+        its :class:`~tunedimpact.flight.LinearSystem`, which defines R).
+    params : Parameters, Structure or None
+        What the flight model was built from (the paper's parameters, e.g. with
+        ``paper_blade(p).at(σ)``, or a structure); its restitution must be the flight
+        model's. None: the flight model's system alone.
     t : float or array_like
         Impact time(s) τ, shape () or (k,).
     s_minus : array_like
-        State(s) (x, y, ẋ, ẏ) just before the impact, shape (4,) or (k, 4); ẏ⁻ ≠ 0.
+        State(s) (z, z') just before the impact, shape (2N,) or (k, 2N); z'_j⁻ ≠ 0.
 
     Returns
     -------
     numpy.ndarray
-        S, shape (4, 4), or (k, 4, 4) for k impacts.
+        S, shape (2N, 2N), or (k, 2N, 2N) for k impacts.
     """
-    rmat, _ = _reset(params)
-    sm = np.asarray(s_minus, dtype=float)
-    tt = np.asarray(t, dtype=float)
     sysm = flight_model.system
-    b = np.zeros(4)
-    b[2:] = np.linalg.solve(sysm.mass, sysm.force)
-    cos = np.cos(flight_model.omega * tt + sysm.phase)[..., None]
-    f_minus = sm @ flight_model.a.T + cos * b
-    f_plus = (sm @ rmat.T) @ flight_model.a.T + cos * b
-    col = (f_plus - f_minus @ rmat.T) / sm[..., 3:4]
-    salt = np.broadcast_to(rmat, (*sm.shape[:-1], 4, 4)).copy()
-    salt[..., :, 1] += col
-    return salt
+    if params is not None:
+        e = (params.stops[0].restitution if _is_structure(params) and params.stops
+             else getattr(params, "restitution", sysm.restitution))
+        if e != sysm.restitution:
+            raise ParameterError("params.restitution", e,
+                                 f"that of the flight model's system ({sysm.restitution:g})")
+    sm = np.asarray(s_minus, dtype=float)
+    n = sysm.ndof
+    b = np.zeros(2 * n)
+    b[n:] = np.linalg.solve(sysm.mass, sysm.force)
+    cos = np.cos(flight_model.omega * np.asarray(t, dtype=float) + sysm.phase)[..., None]
+    return _saltation(flight_model.a, _system_reset(sysm), sysm.stop, cos * b, sm)
 
 
-def _general_monodromy(p, sigma, times, states, stops, periods) -> np.ndarray:
-    fm = _flight_model(p, sigma)
+def _monodromy(fm: FlightModel, times, states, periods) -> np.ndarray:
+    """Π S_i Φ(Δ_i) over one cycle, based just after the first impact."""
     tc = periods * 2.0 * math.pi / fm.omega
     k = len(times)
-    mono = np.eye(4)
+    mono = np.eye(fm.a.shape[0])
     for i in range(k):
         ta = times[i]
         tb = times[i + 1] if i + 1 < k else times[0] + tc
         sm = _fly(fm, ta, states[i], tb)
-        mono = saltation_matrix(fm, p, tb, sm) @ fm.transition(tb - ta) @ mono
+        mono = saltation_matrix(fm, None, tb, sm) @ fm.transition(tb - ta) @ mono
     return mono
 
 
-def _shooting_residual(fm, p, unknowns, stops, tc):
-    """Residuals and Jacobian of the impact-sequence periodicity conditions."""
+def _bounds(sysm: LinearSystem) -> dict[int, float]:
+    return {1: sysm.upper, -1: sysm.lower}
+
+
+def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float):
+    """Residuals and Jacobian of the impact-sequence periodicity conditions.
+
+    ``z`` has one row (τ, state without z_j) per impact; z_j is on the impact's stop.
+    """
+    sysm = fm.system
+    n, j = sysm.ndof, sysm.stop
     k = len(stops)
-    z = unknowns.reshape(k, 4)  # (τ, x, ẋ, ẏ) per impact
-    rmat, _ = _reset(p)
-    res = np.zeros(4 * k)
-    jac = np.zeros((4 * k, 4 * k))
-    free = [0, 2, 3]
+    m = 2 * n
+    keep = [i for i in range(m) if i != j]
+    bounds = _bounds(sysm)
+    rmat = _system_reset(sysm)
+    res = np.zeros(m * k)
+    jac = np.zeros((m * k, m * k))
     for i in range(k):
-        j = (i + 1) % k
+        nxt = (i + 1) % k
         ta = z[i, 0]
-        tb = z[j, 0] + (tc if j == 0 else 0.0)
-        s_i = np.array([z[i, 1], stops[i], z[i, 2], z[i, 3]], dtype=float)
-        s_j = np.array([z[j, 1], stops[j], z[j, 2], z[j, 3]], dtype=float)
+        tb = z[nxt, 0] + (tc if nxt == 0 else 0.0)
+        s_i = np.empty(m)
+        s_i[keep] = z[i, 1:]
+        s_i[j] = bounds[int(stops[i])]
         phi = fm.transition(tb - ta)
         sm = _fly(fm, ta, s_i, tb)
         d_ta = -phi @ _field(fm, ta, s_i)
         d_tb = _field(fm, tb, sm)
-        d_si = phi[:, free]
-        rows = slice(4 * i, 4 * i + 4)
-        res[4 * i] = sm[1] - stops[j]
-        res[4 * i + 1:4 * i + 4] = (rmat @ sm)[free] - s_j[free]
-        blk_a = np.vstack([[d_ta[1], *d_si[1]], (rmat @ np.column_stack([d_ta, d_si]))[free]])
-        blk_b = np.zeros((4, 4))
-        blk_b[0, 0] = d_tb[1]
-        blk_b[1:, 0] = (rmat @ d_tb)[free]
-        blk_b[1:, 1:] -= np.eye(3)
-        jac[rows, 4 * i:4 * i + 4] += blk_a
-        jac[rows, 4 * j:4 * j + 4] += blk_b
+        rows = slice(m * i, m * i + m)
+        res[m * i] = sm[j] - bounds[int(stops[nxt])]
+        res[m * i + 1:m * i + m] = (rmat @ sm)[keep] - z[nxt, 1:]
+        dcols = np.column_stack([d_ta, phi[:, keep]])
+        blk_a = np.vstack([dcols[j], (rmat @ dcols)[keep]])
+        blk_b = np.zeros((m, m))
+        blk_b[0, 0] = d_tb[j]
+        blk_b[1:, 0] = (rmat @ d_tb)[keep]
+        blk_b[1:, 1:] -= np.eye(m - 1)
+        jac[rows, m * i:m * i + m] += blk_a
+        jac[rows, m * nxt:m * nxt + m] += blk_b
     return res, jac
 
 
-def _segments_physical(fm, p, times, states, stops, tc) -> tuple[bool, float]:
-    """Eq. (16) on every flight of an impact sequence, and the peak |x|."""
+def _segments_physical(fm: FlightModel, times, states, stops, tc) -> tuple[bool, float]:
+    """Eq. (16) on every flight of an impact sequence, and the peak |z| of the first free
+    coordinate (the blade angle x for the paper)."""
+    sysm = fm.system
+    n, j = sysm.ndof, sysm.stop
+    free = next((i for i in range(n) if i != j), j)
+    half = 0.5 * (sysm.upper - sysm.lower)
+    mid = 0.5 * (sysm.upper + sysm.lower)
     k = len(times)
     ok = True
     peak = 0.0
     for i in range(k):
         ta = times[i]
         tb = times[i + 1] if i + 1 < k else times[0] + tc
-        j = (i + 1) % k
+        nxt = (i + 1) % k
         s_i = states[i]
         sm = _fly(fm, ta, s_i, tb)
         # Arrive towards the stop, leave away from it.
-        if sm[3] * stops[j] <= 0.0 or s_i[3] * stops[i] > 0.0 or tb <= ta:
+        if sm[n + j] * stops[nxt] <= 0.0 or s_i[n + j] * stops[i] > 0.0 or tb <= ta:
             ok = False
-        d, pc, c = fm.gap_coefficients(np.eye(4)[1], ta, s_i)
-        if abs(c) > 1e-12 or not no_interior_crossing(d, fm.lam, pc, fm.omega, ta, tb,
-                                                      int(stops[i]), int(stops[j])):
-            ok = False
-        dxd, pxd, _cxd = fm.gap_coefficients(np.eye(4)[2], ta, s_i)
+        if np.isfinite(half):  # one-sided stop: no crossing of the other side to check
+            d, pc, c = fm.gap_coefficients(np.eye(2 * n)[j] / half, ta, s_i, offset=-mid / half)
+            if abs(c) > 1e-12 or not no_interior_crossing(d, fm.lam, pc, fm.omega, ta, tb,
+                                                          int(stops[i]), int(stops[nxt])):
+                ok = False
+        dxd, pxd, _cxd = fm.gap_coefficients(np.eye(2 * n)[n + free], ta, s_i)
         times_buf = np.empty(_MAX_ZEROS)
         m = stationary_points(np.ascontiguousarray(dxd), np.ascontiguousarray(fm.lam),
                               complex(pxd), fm.omega, ta, tb, _MAX_ZEROS, times_buf)
         tt = np.concatenate([[ta, tb], times_buf[:m]])
-        xs = fm.state(ta, s_i, tt)[:, 0]
+        xs = fm.state(ta, s_i, tt)[:, free]
         peak = max(peak, float(np.max(np.abs(xs))))
     return ok, peak
 
@@ -1108,7 +1393,7 @@ def _impact_data(guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
 
 
 def periodic_orbit(
-    params: Parameters,
+    params: Parameters | Any,
     sigma: float,
     guess: Any,
     *,
@@ -1117,22 +1402,27 @@ def periodic_orbit(
 ) -> Orbit:
     """Any periodic impacting motion, by Newton's method on a fixed impact sequence.
 
-    The unknowns are the impact times and the post-impact (x, ẋ, ẏ) of the k impacts of one
-    cycle (y = ±1 is fixed by the stop sequence); the conditions are that the exact flight
-    from impact i reaches the stop of impact i+1 at its time and the impact law there gives
-    its post-impact state, the last impact mapping to the first k'·T later (multi-segment
-    shooting). The Jacobian is analytic (Φ, and the vector field for the time derivatives).
+    The unknowns are the impact times and the post-impact states (without the constrained
+    coordinate z_j, fixed on its stop by the stop sequence) of the k impacts of one cycle;
+    the conditions are that the exact flight from impact i reaches the stop of impact i+1
+    at its time and the impact law there gives its post-impact state, the last impact
+    mapping to the first k'·T later (multi-segment shooting). The Jacobian is analytic (Φ,
+    and the vector field for the time derivatives). The multipliers are those of the
+    monodromy matrix Π S_iΦ(Δ_i) with the saltation matrix of every impact.
 
     Parameters
     ----------
-    params : Parameters
+    params : Parameters or Structure
+        The paper's parameters, or any structure with one constrained coordinate (its stops
+        finite on the side(s) hit).
     sigma : float
         σ > 0.
     guess : Orbit, SteadyState, dict or tuple
         Seed: a neighbouring :class:`Orbit` (e.g. at a nearby σ), a periodic
         :class:`tunedimpact.simulate.SteadyState` (its last period of impacts), or post-impact data
         ``(times, states, stops, periods)`` — e.g. the impacts of one cycle of a simulated
-        steady state. ``states`` rows are (x, y, ẋ, ẏ) just after each impact.
+        steady state. ``states`` rows are (z, z') just after each impact ((x, y, ẋ, ẏ) for
+        the paper), shape (k, 2N).
     tol : float
         Max-norm of the residual at convergence.
     max_iter : int
@@ -1142,33 +1432,42 @@ def periodic_orbit(
     -------
     Orbit
         With multipliers, ``physical`` (Eq. 16 on every flight by the guaranteed crossing
-        search, arrival and departure directions) and ``stable``.
+        search, arrival and departure directions), ``stable`` and ``neutral`` (the rule of
+        :func:`multiplier_tolerance`); ``structure`` is set for a structure.
 
     Raises
     ------
     ParameterError
         If Newton does not converge (the message gives the residual reached).
     """
-    params.require_impacting()
+    if not _is_structure(params):
+        params.require_impacting()
     s = float(check_sigma(sigma, positive=True))
+    fm = _flight_model(params, s)
+    sysm = fm.system
+    n, j = sysm.ndof, sysm.stop
+    m = 2 * n
     times, states, stops, periods = _impact_data(guess)
-    if states.shape != (len(times), 4) or len(stops) != len(times) or len(times) < 1:
-        raise ParameterError("guess", states.shape, "k impacts with states of shape (k, 4)")
+    if states.shape != (len(times), m) or len(stops) != len(times) or len(times) < 1:
+        raise ParameterError("guess", states.shape, f"k impacts with states of shape (k, {m})")
     if not np.all(np.isin(stops, (-1, 1))):
         raise ParameterError("guess.stops", stops.tolist(), "each +1 or -1")
-    fm = _flight_model(params, s)
+    bounds = _bounds(sysm)
+    if not all(np.isfinite(bounds[int(st)]) for st in stops):
+        raise ParameterError("guess.stops", stops.tolist(), "only stops that exist (finite)")
     tc = periods * 2.0 * math.pi / fm.omega
-    z = np.column_stack([times, states[:, 0], states[:, 2], states[:, 3]]).ravel()
-    res, jac = _shooting_residual(fm, params, z, stops, tc)
+    keep = [i for i in range(m) if i != j]
+    z = np.column_stack([times, states[:, keep]])
+    res, jac = _shooting_residual(fm, z, stops, tc)
     norm = np.max(np.abs(res))
     for _ in range(max_iter):
         if norm < tol:
             break
-        step = np.linalg.lstsq(jac, -res, rcond=None)[0]
+        step = np.linalg.lstsq(jac, -res, rcond=None)[0].reshape(z.shape)
         lam = 1.0
         while lam > 1e-4:
             trial = z + lam * step
-            r_t, j_t = _shooting_residual(fm, params, trial, stops, tc)
+            r_t, j_t = _shooting_residual(fm, trial, stops, tc)
             n_t = np.max(np.abs(r_t))
             if n_t < norm or n_t < tol:
                 break
@@ -1177,28 +1476,31 @@ def periodic_orbit(
     if not norm < max(tol, 1e-9):
         raise ParameterError("guess", f"residual {norm:.3g} after {max_iter} iterations",
                              "a seed close enough to a periodic orbit with this impact sequence")
-    zz = z.reshape(-1, 4)
-    times = zz[:, 0]
-    states = np.column_stack([zz[:, 1], stops.astype(float), zz[:, 2], zz[:, 3]])
+    times = z[:, 0].copy()
+    states = np.empty((len(times), m))
+    states[:, keep] = z[:, 1:]
+    states[:, j] = [bounds[int(st)] for st in stops]
     # Normalise: first impact time in [0, T).
     period_t = 2.0 * math.pi / fm.omega
-    shift = math.floor(times[0] / period_t) * period_t
-    times = times - shift
-    phys, peak = _segments_physical(fm, params, times, states, stops, tc)
-    mono = _general_monodromy(params, s, times, states, stops, periods)
+    times = times - math.floor(times[0] / period_t) * period_t
+    phys, peak = _segments_physical(fm, times, states, stops, tc)
+    mono = _monodromy(fm, times, states, periods)
     mult = np.linalg.eigvals(mono)
     mult = mult[np.argsort(-np.abs(mult))]
-    return Orbit(params=params, sigma=s, times=times, states=states, stops=stops.copy(),
-                 periods=periods, multipliers=mult, physical=phys,
-                 stable=bool(np.abs(mult[0]) < 1.0), peak_x=peak, residual=float(norm))
+    stable, neutral, _ = _stability_flags(np.array([abs(mult[0])]), mono[None], 1)
+    structure = params if _is_structure(params) else None
+    return Orbit(params=None if structure is not None else params, sigma=s, times=times,
+                 states=states, stops=np.asarray(stops, int).copy(), periods=periods,
+                 multipliers=mult, physical=phys, stable=bool(stable[0]), peak_x=peak,
+                 residual=float(norm), neutral=bool(neutral[0]), structure=structure)
 
 
-def follow_branch(params: Parameters, orbit: Orbit, sigmas: Any) -> list[Orbit]:
+def follow_branch(params: Parameters | Any, orbit: Orbit, sigmas: Any) -> list[Orbit]:
     """Natural-parameter continuation of an orbit along σ (each solution seeds the next).
 
     Parameters
     ----------
-    params : Parameters
+    params : Parameters or Structure
     orbit : Orbit
         Starting orbit (any impact sequence).
     sigmas : array_like
@@ -1228,7 +1530,7 @@ def _rescale_seed(orbit: Orbit, sigma: float) -> dict[str, Any]:
 
 
 def bifurcating_orbit(
-    params: Parameters, orbit: SymmetricOrbit, *, amplitude: float = 1e-2, max_iter: int = 40
+    params: Parameters | Any, orbit: Orbit, *, amplitude: float = 1e-2, max_iter: int = 40
 ) -> Orbit:
     """An orbit on the branch bifurcating where a multiplier of a symmetric orbit passes ±1.
 
@@ -1242,10 +1544,10 @@ def bifurcating_orbit(
 
     Parameters
     ----------
-    params : Parameters
-    orbit : SymmetricOrbit
-        The symmetric orbit at (or near) the bifurcation, e.g. at a ``sigma`` returned by
-        :func:`locate_bifurcations`.
+    params : Parameters or Structure
+    orbit : SymmetricOrbit or Orbit
+        The symmetric orbit at (or near) the bifurcation (two impacts, +stop then −stop, half
+        a cycle apart), e.g. at a ``sigma`` returned by :func:`locate_bifurcations`.
     amplitude : float
         Offset along the eigenvector (state units, > 0); its sign picks one of the pair.
     max_iter : int
@@ -1257,10 +1559,14 @@ def bifurcating_orbit(
         The bifurcated orbit at the σ where its offset equals ``amplitude``.
     """
     fm = _flight_model(params, orbit.sigma)
+    sysm = fm.system
+    n, jc = sysm.ndof, sysm.stop
+    mm = 2 * n
+    keep = [c for c in range(mm) if c != jc]
     span = orbit.times[1] - orbit.times[0]
     s0 = orbit.states[0]
     sm = _fly(fm, orbit.times[0], s0, orbit.times[1])
-    step = saltation_matrix(fm, params, orbit.times[1], sm) @ fm.transition(span)  # SΦ
+    step = saltation_matrix(fm, None, orbit.times[1], sm) @ fm.transition(span)  # SΦ
     kap, vecs = np.linalg.eig(-step)
     # The critical eigenvalue is the one nearest to −1 (μ = +1) or ±i (μ = −1).
     dist = np.minimum(np.abs(kap + 1.0), np.minimum(np.abs(kap - 1j), np.abs(kap + 1j)))
@@ -1276,22 +1582,21 @@ def bifurcating_orbit(
     w = (w / w[np.argmax(np.abs(w))]).real  # real for real μ = κ²
     base_z, dirs, stops = [], [], []
     delta = w.copy()
-    for j in range(nimp):
-        t = orbit.times[0] + j * span
-        base = s0 if j % 2 == 0 else -s0
+    for k in range(nimp):
+        t = orbit.times[0] + k * span
+        base = s0 if k % 2 == 0 else -s0
         # State perturbation at fixed time → perturbation of the impact time and state.
         fpost = _field(fm, t, base)
-        dt = -delta[1] / base[3] if base[3] != 0 else 0.0
+        dt = -delta[jc] / base[n + jc] if base[n + jc] != 0 else 0.0
         dz = delta + fpost * dt
-        base_z.append([t, base[0], base[2], base[3]])
-        dirs.append([dt, dz[0], dz[2], dz[3]])
-        stops.append(1 if j % 2 == 0 else -1)
+        base_z.append([t, *base[keep]])
+        dirs.append([dt, *dz[keep]])
+        stops.append(1 if k % 2 == 0 else -1)
         delta = step @ delta
     z_ref = np.array(base_z).ravel()
     c = np.array(dirs).ravel()
     c = c / np.linalg.norm(c)
     stops = np.array(stops)
-    tc0 = periods * 2.0 * math.pi / fm.omega
     sig = orbit.sigma
     zz = z_ref + amplitude * c
 
@@ -1299,21 +1604,21 @@ def bifurcating_orbit(
         f_ = _flight_model(params, sg)
         tcs = periods * 2.0 * math.pi / f_.omega
         # Impact times scale with 1/σ at fixed forcing phase: unknowns are phases·(σ₀/σ).
-        scale = np.tile([orbit.sigma / sg, 1.0, 1.0, 1.0], nimp)
-        r, j = _shooting_residual(f_, params, zv * scale, stops, tcs)
-        return r, j * scale
+        scale = np.tile([orbit.sigma / sg] + [1.0] * (mm - 1), nimp)
+        r, jac = _shooting_residual(f_, (zv * scale).reshape(nimp, mm), stops, tcs)
+        return r, jac * scale
 
     norm = np.inf
     for _ in range(max_iter):
-        r, j = system(zz, sig)
+        r, jac = system(zz, sig)
         h = 1e-7 * sig
         dr = (system(zz, sig + h)[0] - system(zz, sig - h)[0]) / (2.0 * h)
         g = c @ (zz - z_ref) - amplitude
         norm = max(np.max(np.abs(r)), abs(g))
         if norm < 1e-12:
             break
-        big = np.zeros((4 * nimp + 1, 4 * nimp + 1))
-        big[:-1, :-1] = j
+        big = np.zeros((mm * nimp + 1, mm * nimp + 1))
+        big[:-1, :-1] = jac
         big[:-1, -1] = dr
         big[-1, :-1] = c
         d = np.linalg.solve(big, -np.concatenate([r, [g]]))
@@ -1322,9 +1627,10 @@ def bifurcating_orbit(
     if not norm < 1e-9:
         raise ParameterError("amplitude", amplitude,
                              f"small enough for Newton to converge (residual {norm:.3g})")
-    zv = zz.reshape(nimp, 4)
-    seed = {"times": zv[:, 0] * orbit.sigma / sig,
-            "states": np.column_stack([zv[:, 1], stops, zv[:, 2], zv[:, 3]]),
-            "stops": stops, "periods": periods}
-    del tc0
+    zv = zz.reshape(nimp, mm)
+    states = np.empty((nimp, mm))
+    states[:, keep] = zv[:, 1:]
+    states[:, jc] = [_bounds(sysm)[int(st)] for st in stops]
+    seed = {"times": zv[:, 0] * orbit.sigma / sig, "states": states, "stops": stops,
+            "periods": periods}
     return periodic_orbit(params, sig, seed)

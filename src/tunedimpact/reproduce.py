@@ -11,8 +11,6 @@ from __future__ import annotations
 import dataclasses
 import html
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -46,6 +44,13 @@ class Statement:
         Our computed value.
     note : str
         How ours was computed and, where the two differ, why.
+    tolerance : float, optional
+        For numbers: the largest |ours − paper| that still agrees. Default: half a unit in
+        the last digit the paper quotes (0.345 → 5e-4), i.e. the paper's own precision.
+    agrees : bool, optional
+        For qualitative rows: the verdict, decided by ``criterion``; None leaves it open.
+    criterion : str
+        For qualitative rows: the test behind ``agrees``, shown in the verdict.
     """
 
     key: str
@@ -54,13 +59,47 @@ class Statement:
     paper: float | str
     ours: float | str
     note: str = ""
+    tolerance: float | None = None
+    agrees: bool | None = None
+    criterion: str = ""
 
     @property
     def relative_difference(self) -> float:
         """(ours − paper)/paper for numbers, NaN for qualitative rows."""
-        if isinstance(self.paper, int | float) and isinstance(self.ours, int | float):
+        if self._numeric:
             return (self.ours - self.paper) / self.paper if self.paper else math.nan
         return math.nan
+
+    @property
+    def _numeric(self) -> bool:
+        return isinstance(self.paper, int | float) and isinstance(self.ours, int | float)
+
+    @property
+    def tolerance_used(self) -> float:
+        """The absolute tolerance of the verdict for numbers (NaN for qualitative rows)."""
+        if not self._numeric:
+            return math.nan
+        if self.tolerance is not None:
+            return float(self.tolerance)
+        # The paper's precision: half a unit in its last quoted digit.
+        from decimal import Decimal
+
+        exp = Decimal(repr(float(self.paper))).normalize().as_tuple().exponent
+        return 0.5 * 10.0 ** int(exp)
+
+    @property
+    def verdict(self) -> str:
+        """``"agrees (…)"``, ``"differs (…)"`` with the tolerance or criterion, or
+        ``"open (qualitative; see note)"``."""
+        if self._numeric:
+            tol = self.tolerance_used
+            diff = abs(float(self.ours) - float(self.paper))
+            ok = diff <= tol
+            return (f"{'agrees' if ok else 'differs'} (|Δ| = {diff:.2g} "
+                    f"{'≤' if ok else '>'} {tol:.2g})")
+        if self.agrees is None:
+            return "open (qualitative; see note)"
+        return f"{'agrees' if self.agrees else 'differs'} (test: {self.criterion})"
 
 
 STATEMENTS: list[Callable[[bool, Path | None], Statement | list[Statement]]] = []
@@ -187,7 +226,10 @@ def _bifurcations(quick: bool, out: Path | None) -> list[Statement]:
             f"{what} near-resonance grazing of the orbit's interior loops with a stop",
             paper, loops[i] if len(loops) > i else "not found",
             "Tangency max|y| = 1 with ẏ = 0 inside the flight, solved by Brent's method to "
-            "1e-12 in σ.",
+            "1e-12 in σ. The paper's values are the captions' speeds 'near' each grazing "
+            "(0.3415 and 0.3416 straddle the first), so they agree within 1e-4.",
+            tolerance=1e-4, agrees=False if len(loops) <= i else None,
+            criterion="the grazing was not found" if len(loops) <= i else "",
         ))
     if len(loops) >= 2:
         rows.append(Statement(
@@ -196,6 +238,8 @@ def _bifurcations(quick: bool, out: Path | None) -> list[Statement]:
             "narrow", loops[1] - loops[0],
             f"The orbit is non-physical exactly on ({loops[0]:.6f}, {loops[1]:.6f}). Other "
             f"events on [0.30, 0.40]: {others}.",
+            agrees=(loops[1] - loops[0]) < 0.01 * loops[0],
+            criterion="narrow: width < 1 % of σ",
         ))
     rows.append(Statement(
         "grazing_saddle_node", "§4, Fig. 9f",
@@ -214,12 +258,14 @@ def _coexistence(quick: bool, out: Path | None) -> Statement:
 
     s = np.linspace(0.30, 0.40, 201 if quick else 2001)
     claims = []
+    pair_at = {}
     for f in (0.005, 0.002):
         ds = response_curve(PAPER.replace(tuning=3.0, force=f), s)
         phys = ds["physical"].values.astype(bool)
         stab = ds["stable"].values.astype(bool)
         both = phys.all(axis=1) if phys.shape[1] >= 2 else np.zeros(len(s), bool)
         pair = both & (stab[:, 0] != stab[:, 1])
+        pair_at[f] = bool(pair.any())
         if pair.any():
             claims.append(f"f = {f}: a stable/unstable physical pair for σ in "
                           f"[{s[pair].min():.4f}, {s[pair].max():.4f}]")
@@ -231,6 +277,8 @@ def _coexistence(quick: bool, out: Path | None) -> Statement:
         "linear response over part of the speed range",
         "yes", "; ".join(claims),
         "Counted on the σ grid from the roots' non-penetration and Floquet stability.",
+        agrees=pair_at[0.005],
+        criterion="a stable/unstable physical pair at the paper's f = 0.005",
     )
 
 
@@ -280,12 +328,17 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
                             for k, x in zip(keys[order], v, strict=True))
                 + (" (holds)" if mono else " (does not hold monotonically)")
             )
+        holds = [p.endswith("(holds)") for p in parts if "not simulated" not in p]
         rows.append(Statement(f"fig11{panel}_trend", f"§5.2, Fig. 11{panel}", claim,
                               "yes", "; ".join(parts),
                               "From the Fig. 11 data (orbit envelopes and simulated up/down "
                               "sweeps: the model's actual motion; undamped, its peak near the locked "
-                              "resonance grows with the time spent there, see the theory page)."))
+                              "resonance grows with the time spent there, see the theory page).",
+                              agrees=bool(holds) and all(holds),
+                              criterion="the trend holds monotonically in every reading "
+                                        "computed"))
     parts = []
+    spreads = []
     for var, fdim, name in (("x_max_periodic", "force", "paper's reading"),
                             ("x_max_simulated", "sim_force", "simulated")):
         sub, vals = _trend(ds, "c", var, fdim, 0.01)
@@ -293,13 +346,16 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
             parts.append(f"{name}: not simulated for this panel at this force")
             continue
         spread = (np.nanmax(vals) - np.nanmin(vals)) / np.nanmean(vals)
+        spreads.append(spread)
         parts.append(f"{name}: relative spread over ñ = "
                      f"{', '.join(f'{k:g}' for k in sub['tuning'].values)} is {spread:.0%} "
                      f"at f = 0.01")
     rows.append(Statement("fig11c_trend", "§5.2, Fig. 11c",
                           "the peak response is insensitive to the tuning ñ in the impacting "
                           "mode", "yes", "; ".join(parts),
-                          "Spread = (max − min)/mean of x_max over the three tunings."))
+                          "Spread = (max − min)/mean of x_max over the three tunings.",
+                          agrees=bool(spreads) and max(spreads) <= 0.2,
+                          criterion="spread ≤ 20 % in every reading computed"))
     return rows
 
 
@@ -327,6 +383,8 @@ def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
         f"[{y.min():.3f}, {y.max():.3f}]",
         f"Simulated from rest. The symmetric orbits there: {o7}; the model settles on a "
         "one-sided motion instead (the symmetric one is unstable).",
+        agrees=bool(y.min() <= -1.0 and y.max() >= 1.0),
+        criterion="the simulated motion impacts both stops",
     ))
     d10 = _figure_data(10, quick, out)
     orb = symmetric_orbits(PAPER, 0.343)
@@ -343,6 +401,8 @@ def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
         f"impacts after {int(d10.attrs['transient_impacts'])} transient ones; the orbit is the "
         "symmetric solution of the matching conditions (root 0) at the same σ. Bounded, but "
         "well below the orbit's peak rather than 'very near' it.",
+        agrees=bool(abs(peak_sim / peak_orbit - 1.0) <= 0.1),
+        criterion="within 10 % of the orbit's peak",
     ))
     return rows
 
@@ -375,8 +435,22 @@ def _fmt(v) -> str:
     return str(v)
 
 
+#: What the report's terms mean (Markdown; shown above the table).
+REPORT_TERMS = (
+    "**verdict**: a number *agrees* when |ours − paper| is within the tolerance shown — by "
+    "default half a unit in the last digit the paper quotes (its own precision), wider where "
+    "the paper's number is a caption's 'near' value; a qualitative claim agrees when the "
+    "criterion shown holds. "
+    "**paper's reading** (Fig. 11 rows): the peak blade response read as the paper reads it — "
+    "the largest peak |x| over the σ sweep of the *stable* symmetric impacting orbits, counting "
+    "those that penetrate the stops (Eq. 16 violated), or of the linear response where it "
+    "stays inside the stops. **stable & physical** drops the penetrating orbits; "
+    "**simulated** is the peak of the model's simulated motion in up and down σ sweeps."
+)
+
+
 def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
-                 elapsed: float) -> tuple[Path, Path]:
+                 elapsed: float, *, quick: bool = False) -> tuple[Path, Path]:
     """Write ``report.md`` and ``report.html`` (atomically) into ``out_dir``.
 
     Parameters
@@ -387,6 +461,9 @@ def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
         Figure numbers written, shown as images in the report.
     elapsed : float
         Run time (s), recorded in the report.
+    quick : bool
+        The figures and statements were computed with ``--quick`` (coarse grids, short
+        runs); the report says so in its title and first line.
 
     Returns
     -------
@@ -394,11 +471,14 @@ def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
         The Markdown and HTML files.
     """
     out = Path(out_dir)
-    md = ["# tunedimpact: the paper reproduced", "",
-          f"Computed by tunedimpact in {elapsed:.1f} s. Each row sets a quantitative statement "
-          "of the paper beside our value; 'rel. diff.' is (ours − paper)/paper.", "",
-          "| where | statement | paper | ours | rel. diff. | note |",
-          "|---|---|---|---|---|---|"]
+    title = "tunedimpact: the paper reproduced" + (" (QUICK preview)" if quick else "")
+    mode = ("QUICK mode (--quick): coarse grids and short simulations, a preview only; run "
+            "without --quick for the reported numbers. " if quick else "")
+    intro = (f"{mode}Computed by tunedimpact in {elapsed:.1f} s. Each row sets a quantitative "
+             "statement of the paper beside our value; 'rel. diff.' is (ours − paper)/paper.")
+    md = [f"# {title}", "", intro, "", REPORT_TERMS, "",
+          "| where | statement | paper | ours | rel. diff. | verdict | note |",
+          "|---|---|---|---|---|---|---|"]
     def cell(text) -> str:  # a bar inside a cell would end it
         return str(text).replace("|", "\\|")
 
@@ -406,35 +486,34 @@ def write_report(rows: list[Statement], out_dir: str | Path, figures: list[str],
         rd = r.relative_difference
         rds = "" if math.isnan(rd) else f"{rd:+.2%}"
         md.append(f"| {cell(r.where)} | {cell(r.claim)} | {cell(_fmt(r.paper))} | "
-                  f"{cell(_fmt(r.ours))} | {rds} | {cell(r.note)} |")
+                  f"{cell(_fmt(r.ours))} | {rds} | {cell(r.verdict)} | {cell(r.note)} |")
     md += ["", "## Figures", ""]
     md += [f"![Figure {n}](fig{n}.png)" for n in figures]
     cells = "".join(
         f"<tr><td>{html.escape(r.where)}</td><td>{html.escape(r.claim)}</td>"
         f"<td>{html.escape(_fmt(r.paper))}</td><td>{html.escape(_fmt(r.ours))}</td>"
         f"<td>{'' if math.isnan(r.relative_difference) else f'{r.relative_difference:+.2%}'}"
-        f"</td><td>{html.escape(r.note)}</td></tr>"
+        f"</td><td>{html.escape(r.verdict)}</td><td>{html.escape(r.note)}</td></tr>"
         for r in rows
     )
     figs = "".join(f'<figure><img src="fig{n}.png" alt="Figure {n}" style="max-width:100%">'
                    f"<figcaption>Figure {n}</figcaption></figure>" for n in figures)
+    terms = html.escape(REPORT_TERMS).replace("*", "")
     page = (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>tunedimpact report</title>"
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>"
+        f"<title>{html.escape(title)}</title>"
         "<style>body{font-family:sans-serif;max-width:72em;margin:auto}table{border-collapse:"
         "collapse}td,th{border:1px solid #ccc;padding:4px;vertical-align:top}</style></head>"
-        f"<body><h1>tunedimpact: the paper reproduced</h1><p>Computed in {elapsed:.1f} s.</p>"
+        f"<body><h1>{html.escape(title)}</h1><p>{html.escape(intro)}</p><p>{terms}</p>"
         "<table><tr><th>where</th><th>statement</th><th>paper</th><th>ours</th>"
-        f"<th>rel. diff.</th><th>note</th></tr>{cells}</table><h2>Figures</h2>{figs}"
-        "</body></html>"
+        f"<th>rel. diff.</th><th>verdict</th><th>note</th></tr>{cells}</table>"
+        f"<h2>Figures</h2>{figs}</body></html>"
     )
+    from .outputs import write_text
+
     paths = []
     for name, text in (("report.md", "\n".join(md) + "\n"), ("report.html", page)):
-        path = out / name
-        fd, tmp = tempfile.mkstemp(prefix=name + ".", dir=out)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-        paths.append(path)
+        paths.append(write_text(out / name, text))  # atomic, with the user's umask
     return paths[0], paths[1]
 
 
@@ -442,13 +521,18 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
               progress: Callable[[str], None] | None = None) -> dict[str, list[Path]]:
     """Write every registered figure and the statement report into ``out_dir``.
 
-    Re-running overwrites the same files (each written atomically), so the command is
-    idempotent.
+    The folder carries a manifest (:data:`tunedimpact.outputs.MANIFEST`) listing the files
+    written there and, per figure, a digest of its inputs (figure number, ``quick``, the
+    package's version and source). Running again reuses every figure whose inputs are
+    unchanged and whose files exist, computes the others, and writes the report last from
+    what is there; so an interrupted run resumes where it stopped, and a finished one is
+    idempotent. Only files listed in the manifest (or signed by tunedimpact) are replaced.
 
     Parameters
     ----------
     out_dir : path
-        Created if missing.
+        A new folder (its parent must exist), an empty one, or one an earlier ``reproduce``
+        wrote; never ``.``, ``~``, ``/`` or a folder with other files in it.
     quick : bool
         Reduced grids (for tests and previews).
     progress : callable, optional
@@ -457,21 +541,91 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
     Returns
     -------
     dict
-        ``{"figures": [...], "report": [...]}`` paths written.
+        ``{"figures": [...], "report": [...]}`` paths written or reused.
+
+    Raises
+    ------
+    tunedimpact.outputs.OutputError
+        ``out_dir`` is not a usable output folder (nothing is written).
+    tunedimpact.outputs.Interrupted
+        On SIGINT/SIGTERM; its ``detail`` says which figures are saved.
     """
     from .figures import FIGURES, make_figure
+    from .outputs import Interrupted, check_folder, read_manifest, write_manifest
 
     t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, list[Path]] = {"figures": [], "report": []}
     numbers = sorted(FIGURES, key=int)
-    for n in numbers:
+    exts = ("png", "pdf", "nc")
+    names = [f"fig{n}.{e}" for n in numbers for e in exts] + ["report.md", "report.html"]
+    out = check_folder(out_dir, "--out", own=True, names=names)
+    out.mkdir(exist_ok=True)
+    manifest = read_manifest(out)
+    files = set(manifest.get("files", []))
+    figs = manifest.get("figures", {})
+    figs = {k: v for k, v in figs.items() if isinstance(v, dict)} if isinstance(figs, dict) else {}
+
+    def save_manifest() -> None:
+        write_manifest(out, {"kind": "reproduce", "files": sorted(files), "figures": figs})
+
+    written: dict[str, list[Path]] = {"figures": [], "report": []}
+    saved: list[str] = []
+    try:
+        for n in numbers:
+            paths = [out / f"fig{n}.{e}" for e in exts]
+            digest = _figure_digest(n, quick)
+            if figs.get(n, {}).get("inputs") == digest and all(p.is_file() for p in paths):
+                if progress:
+                    progress(f"figure {n}: inputs unchanged, files reused")
+                written["figures"] += paths
+                saved.append(n)
+                continue
+            if progress:
+                progress(f"figure {n}: {FIGURES[n].title}")
+            # Listed before they are written, so that a run cut between the files and the
+            # manifest still knows them as ours; the digest only once all three exist.
+            figs.pop(n, None)
+            files.update(p.name for p in paths)
+            save_manifest()
+            written["figures"] += make_figure(n, out, quick=quick)
+            figs[n] = {"inputs": digest}
+            save_manifest()
+            saved.append(n)
         if progress:
-            progress(f"figure {n}: {FIGURES[n].title}")
-        written["figures"] += make_figure(n, out, quick=quick)
-    if progress:
-        progress("statements of the paper")
-    rows = paper_statements(quick=quick, out=out)
-    written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0))
+            progress("statements of the paper")
+        rows = paper_statements(quick=quick, out=out)
+        files.update(("report.md", "report.html"))
+        save_manifest()
+        written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0,
+                                              quick=quick))
+    except KeyboardInterrupt as exc:
+        which = f" ({', '.join(saved)})" if saved else ""
+        raise Interrupted(
+            f"{len(saved)}/{len(numbers)} figures saved in {out}{which}, the report is written "
+            "last; run the same command to resume",
+            getattr(exc, "code", 130),
+        ) from None
     return written
+
+
+def _figure_digest(number: str, quick: bool) -> str:
+    """SHA-256 of what a figure's files depend on: its number, ``quick`` and the code."""
+    import hashlib
+    import json
+
+    from . import __version__
+
+    return hashlib.sha256(json.dumps(
+        {"figure": str(number), "quick": bool(quick), "version": __version__,
+         "source": _source_digest()}, sort_keys=True).encode()).hexdigest()
+
+
+def _source_digest() -> str:
+    """SHA-256 of the package's Python sources (a changed model recomputes every figure)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()

@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 import numbers
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -49,6 +50,7 @@ from .flight import (
     EXIT_STICK,
     EXIT_UPPER,
     MAX_STEPS,
+    ExpSum,
     FlightModel,
     HeldModel,
     LinearSystem,
@@ -136,13 +138,16 @@ class HybridModel:
         Exact free flight.
     held_upper, held_lower : HeldModel or None
         Absorber held at the upper / lower stop (None for an infinite, absent stop).
+    records : ModelRecord
+        The same model as the kernels take it (named records of arrays, see
+        :class:`ModelRecord`).
     """
 
     system: LinearSystem
     flight: FlightModel
     held_upper: HeldModel | None
     held_lower: HeldModel | None
-    arrays: tuple = dataclasses.field(repr=False)
+    records: ModelRecord = dataclasses.field(repr=False)
 
     @classmethod
     def build(cls, system: LinearSystem) -> HybridModel:
@@ -159,10 +164,211 @@ class HybridModel:
         fm = FlightModel.build(system)
         hu = HeldModel.build(system, system.upper) if math.isfinite(system.upper) else None
         hl = HeldModel.build(system, system.lower) if math.isfinite(system.lower) else None
-        return cls(system, fm, hu, hl, _kernel_arrays(system, fm, hu, hl))
+        return cls(system, fm, hu, hl, _kernel_records(system, fm, hu, hl))
+
+    @functools.cached_property
+    def _kernel_model(self) -> tuple:
+        # :attr:`records` as the kernels are called with it (see _plain).
+        return _plain(self.records)
 
 
-def _kernel_arrays(system, fm, hu, hl):
+# ---------------------------------------------------------------------------------------
+# Kernel records: the compiled model as the numba kernels take it
+# ---------------------------------------------------------------------------------------
+# Typed NamedTuples, not structrefs: numba passes a (nested) named tuple by value as its
+# fields, so ``model.flight.lam`` in a kernel costs what a positional argument did (a
+# structref is a heap object behind a pointer), the kernels keep cache=True, and a
+# Python-built record needs no boxing code. A field is added in its record and where the
+# record is filled (:func:`_kernel_records`, or the call), nowhere else.
+#
+# Across the Python → kernel boundary the records travel as plain nested tuples (_plain)
+# and the kernel's first lines view them as the named records again (_model_view, Limits(*…)),
+# which compiles to nothing: numba's dispatcher fingerprints a named tuple field by field by
+# name (≈ 10 µs a call for the model, ≈ 1 µs as plain tuples), which single-impact
+# ``impact_map`` calls would feel.
+class FlightRecord(NamedTuple):
+    """Closed-form flight s(τ) = Re(V e^{Λ(τ−τ₀)} w) + Re(S e^{iωτ}) + s_c (a kernel record).
+
+    The free flight of the whole system, or the reduced flight of a held motion.
+
+    Attributes
+    ----------
+    lam : ndarray, complex, shape (K,)
+        Eigenvalues Λ of the state matrix (K = 2N, or 2N − 2 when held).
+    vec, vec_inv : ndarray, complex, shape (K, K)
+        Eigenvectors V and V⁻¹.
+    harmonic : ndarray, complex, shape (K,)
+        S of the particular solution.
+    constant : ndarray, shape (K,)
+        s_c of the particular solution (for a held motion: that stop's).
+    omega : float
+        Forcing frequency ω.
+    half : ndarray of int64
+        One eigenvalue index per conjugate pair (see :func:`_conjugate_halves`).
+    half_weight : ndarray
+        Its weight (2 for a pair, 1 for a real eigenvalue).
+    """
+
+    lam: np.ndarray
+    vec: np.ndarray
+    vec_inv: np.ndarray
+    harmonic: np.ndarray
+    constant: np.ndarray
+    omega: float
+    half: np.ndarray
+    half_weight: np.ndarray
+
+
+class StopRecord(NamedTuple):
+    """The stops and the impact law z'⁺ = z'⁻ − (1 + e) z'⁻_j u (a kernel record).
+
+    Attributes
+    ----------
+    index : int
+        j, the coordinate limited by the stops.
+    lower, upper : float
+        Stop positions (±inf where absent).
+    restitution : float
+        e in [0, 1].
+    direction : ndarray, shape (N,)
+        Impact direction u (u[j] = 1).
+    """
+
+    index: int
+    lower: float
+    upper: float
+    restitution: float
+    direction: np.ndarray
+
+
+class HeldRecord(NamedTuple):
+    """The absorber held at one stop: reduced flight and constraint force (a kernel record).
+
+    F_c = force_row · s_r + Re(force_harmonic e^{iωτ}) + force_constant (Appendix, Eq. 17)
+    in the reduced state s_r, and along a reduced flight with modal coefficients w the
+    exponential sum with d_k = modal_row[k] w_k, p = modal_harmonic, c = modal_constant.
+    For an absent (infinite) stop the record is a never-used placeholder of the same types.
+
+    Attributes
+    ----------
+    flight : FlightRecord
+        The reduced motion (empty for N = 1).
+    keep : ndarray of int64, shape (N − 1,)
+        The coordinates that stay free.
+    position : float
+        The stop z_j is held at.
+    force_row : ndarray, shape (2N − 2,)
+    force_harmonic : complex
+    force_constant : float
+        F_c in the reduced state.
+    modal_row : ndarray, complex, shape (2N − 2,)
+        force_row · V_r.
+    modal_harmonic : complex
+        force_harmonic + force_row · S_r.
+    modal_constant : float
+        force_constant + force_row · s_c.
+    """
+
+    flight: FlightRecord
+    keep: np.ndarray
+    position: float
+    force_row: np.ndarray
+    force_harmonic: complex
+    force_constant: float
+    modal_row: np.ndarray
+    modal_harmonic: complex
+    modal_constant: float
+
+
+class ModelRecord(NamedTuple):
+    """The compiled model for the event loop and the dense-output kernel (a kernel record).
+
+    Attributes
+    ----------
+    flight : FlightRecord
+        Free flight of the whole system.
+    stops : StopRecord
+        Stops and impact law.
+    held_upper, held_lower : HeldRecord
+        Held at the upper / lower stop (same types, so a kernel picks one by ``side``).
+    """
+
+    flight: FlightRecord
+    stops: StopRecord
+    held_upper: HeldRecord
+    held_lower: HeldRecord
+
+
+class Limits(NamedTuple):
+    """Thresholds and caps of one event-loop call (a kernel record).
+
+    Attributes
+    ----------
+    stick_velocity : float
+        Rebound speed at or below which a chatter sequence may end in sticking.
+    t_end : float
+        End time τ (absolute).
+    max_impacts : int
+        Impacts to record in this call.
+    max_steps : int
+        Crossing-search steps allowed in this call.
+    """
+
+    stick_velocity: float
+    t_end: float
+    max_impacts: int
+    max_steps: int
+
+
+class ImpactLog(NamedTuple):
+    """Output buffers of the impacts (a kernel record; capacity = ``time.shape[0]``).
+
+    Attributes
+    ----------
+    time : ndarray, shape (C,)
+    stop : ndarray of int8, shape (C,)
+    position, velocity_before, velocity_after : ndarray, shape (C, N)
+    """
+
+    time: np.ndarray
+    stop: np.ndarray
+    position: np.ndarray
+    velocity_before: np.ndarray
+    velocity_after: np.ndarray
+
+
+class SegmentLog(NamedTuple):
+    """Start time, mode (0 free, ±1 held) and state of each piece of motion (a kernel record).
+
+    Attributes
+    ----------
+    time : ndarray, shape (C,)
+    mode : ndarray of int8, shape (C,)
+    state : ndarray, shape (C, 2N)
+    """
+
+    time: np.ndarray
+    mode: np.ndarray
+    state: np.ndarray
+
+
+def _plain(record) -> tuple:
+    """``record`` with every nested named tuple turned into a plain tuple (same order)."""
+    return tuple(_plain(v) if isinstance(v, tuple) else v for v in record)
+
+
+@nb.njit(cache=True, inline="always")
+def _held_view(p):
+    return HeldRecord(FlightRecord(*p[0]), *p[1:])
+
+
+@nb.njit(cache=True, inline="always")
+def _model_view(p):
+    """The :class:`ModelRecord` that ``p`` = _plain(record) came from (costs nothing)."""
+    return ModelRecord(FlightRecord(*p[0]), StopRecord(*p[1]), _held_view(p[2]), _held_view(p[3]))
+
+
+def _kernel_records(system, fm, hu, hl) -> ModelRecord:
     n = system.ndof
     ref = hu if hu is not None else hl
     m2 = 2 * (n - 1)
@@ -194,14 +400,22 @@ def _kernel_arrays(system, fm, hu, hl):
     keep = np.array([i for i in range(n) if i != system.stop], dtype=np.int64)
     half, half_w = _conjugate_halves(fm.lam)
     half_r, half_rw = _conjugate_halves(lam_r)
-    return (
-        fm.lam.astype(complex), fm.vec.astype(complex), fm.vec_inv.astype(complex),
-        fm.harmonic.astype(complex), fm.constant.astype(float), float(fm.omega),
-        int(system.stop), float(system.lower), float(system.upper), float(system.restitution),
-        system.direction.astype(float),
-        lam_r, v_r, vi_r, s_r, sc_up, sc_lo, keep, row, fh, fc_up, fc_lo,
-        np.ascontiguousarray(row_v, dtype=complex), complex(p_f), c_up, c_lo,
-        half, half_w, half_r, half_rw,
+    omega = float(fm.omega)
+    row_v = np.ascontiguousarray(row_v, dtype=complex)
+
+    def held(sc, fc, c, position):
+        # Both stops share the reduced dynamics; only the constant parts differ.
+        return HeldRecord(FlightRecord(lam_r, v_r, vi_r, s_r, sc, omega, half_r, half_rw),
+                          keep, position, row, fh, fc, row_v, complex(p_f), c)
+
+    return ModelRecord(
+        flight=FlightRecord(fm.lam.astype(complex), fm.vec.astype(complex),
+                            fm.vec_inv.astype(complex), fm.harmonic.astype(complex),
+                            fm.constant.astype(float), omega, half, half_w),
+        stops=StopRecord(int(system.stop), float(system.lower), float(system.upper),
+                         float(system.restitution), system.direction.astype(float)),
+        held_upper=held(sc_up, fc_up, c_up, float(system.upper)),
+        held_lower=held(sc_lo, fc_lo, c_lo, float(system.lower)),
     )
 
 
@@ -241,13 +455,15 @@ def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # numba kernels
 # ---------------------------------------------------------------------------------------
 @nb.njit(cache=True)
-def _coeffs(vinv, harm, const, omega, t, s, half, w):
-    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight through (t, s).
+def _coeffs(fl, t, s, w):
+    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight ``fl`` (a
+    :class:`FlightRecord`) through (t, s).
 
-    Only the entries ``half`` are computed: the others are their complex conjugates and
+    Only the entries ``fl.half`` are computed: the others are their complex conjugates and
     are never read (see :func:`_conjugate_halves`).
     """
-    ph = np.exp(1j * omega * t)
+    vinv, harm, const, half = fl.vec_inv, fl.harmonic, fl.constant, fl.half
+    ph = np.exp(1j * fl.omega * t)
     n2 = s.shape[0]
     for kh in range(half.shape[0]):
         k = half[kh]
@@ -258,11 +474,14 @@ def _coeffs(vinv, harm, const, omega, t, s, half, w):
 
 
 @nb.njit(cache=True)
-def _state_at(lam, vec, harm, const, omega, t0, w, t, half, half_w, out):
-    """out = s(t) of the flight with coefficients w referred to t0 (one term per pair)."""
+def _state_at(fl, t0, w, t, out):
+    """out = s(t) of the flight ``fl`` with coefficients w referred to t0 (one term per
+    pair)."""
+    lam, vec, harm, const = fl.lam, fl.vec, fl.harmonic, fl.constant
+    half, half_w = fl.half, fl.half_weight
     n2 = out.shape[0]
     dt = t - t0
-    ph = np.exp(1j * omega * t)
+    ph = np.exp(1j * fl.omega * t)
     for i in range(n2):
         out[i] = (harm[i] * ph).real + const[i]
     for kh in range(half.shape[0]):
@@ -281,9 +500,12 @@ def _reduce(s, keep, n, r):
 
 
 @nb.njit(cache=True, inline="always")
-def _onto_stop(src, dst, n, j, u, stop_val):
+def _onto_stop(src, dst, stops, stop_val):
     """dst = src placed on the stop at rest relative to it: the residual stop-coordinate
     velocity is removed along the impact direction u (a plastic, momentum-consistent impact)."""
+    u = stops.direction
+    n = u.shape[0]
+    j = stops.index
     vj = src[n + j]
     for i in range(2 * n):
         dst[i] = src[i]
@@ -294,11 +516,11 @@ def _onto_stop(src, dst, n, j, u, stop_val):
 
 
 @nb.njit(cache=True, inline="always")
-def _log_segment(seg_t, seg_mode, seg_s, n_seg, t, mode, s):
+def _log_segment(segments, n_seg, t, mode, s):
     """Record the start of a new piece of motion; returns the new segment count."""
-    seg_t[n_seg] = t
-    seg_mode[n_seg] = mode
-    seg_s[n_seg, :] = s
+    segments.time[n_seg] = t
+    segments.mode[n_seg] = mode
+    segments.state[n_seg, :] = s
     return n_seg + 1
 
 
@@ -313,44 +535,57 @@ def _expand(r, keep, n, j, value, s):
 
 
 @nb.njit(cache=True)
-def _held_force(row, fh, fc, omega, t, r):
-    """F_c at time t for the reduced state r (Appendix, Eq. 17)."""
-    acc = (fh * np.exp(1j * omega * t)).real + fc
+def _held_force(held, omega, t, r):
+    """F_c at time t for the reduced state r (Appendix, Eq. 17) at the stop of ``held``."""
+    row = held.force_row
+    acc = (held.force_harmonic * np.exp(1j * omega * t)).real + held.force_constant
     for i in range(r.shape[0]):
         acc += row[i] * r[i]
     return acc
 
 
 @nb.njit(cache=True)
-def _run_kernel(
-    s, clock,
-    lam, vec, vinv, harm, const, omega, j, lo, hi, e, u,
-    lam_r, v_r, vi_r, s_r, sc_up, sc_lo, keep, row, fh, fc_up, fc_lo, row_v, p_f, c_up, c_lo,
-    half, half_w, half_r, half_rw,
-    stick_velocity, t_end, max_impacts, max_steps,
-    imp_t, imp_stop, imp_z, imp_vb, imp_va, seg_t, seg_mode, seg_s,
-):
+def _run_kernel(model, limits, s, clock, impacts, segments):
     """Advance the hybrid motion; returns (n_impacts, n_segments, steps, reason).
 
-    ``s`` (full state) and ``clock`` = [t_local, mode, depart, t_offset] are updated in
-    place so a later call continues exactly where this one stopped. mode: 0 free, ±1 held
-    at upper/lower; depart: ±1 when a free flight starts exactly at that stop.
+    ``model`` is a :class:`ModelRecord`, ``limits`` a :class:`Limits`; the impacts and the
+    segment starts are written into ``impacts`` (:class:`ImpactLog`) and ``segments``
+    (:class:`SegmentLog`) — each passed as ``_plain(record)``. ``s`` (full state) and
+    ``clock`` = [t_local, mode, depart, t_offset] are updated in place so a later call
+    continues exactly where this one stopped. mode: 0 free, ±1 held at upper/lower; depart:
+    ±1 when a free flight starts exactly at that stop.
 
     The dynamics run on a local time t_local = τ − t_offset, with t_offset a multiple of
     64 forcing periods (the forcing is periodic, so nothing changes but the precision):
     near τ ~ 10⁶ an absolute time carries only ~1e-10 of resolution, and snapping the
     stop coordinate at such a time would leak energy systematically.
     """
+    model = _model_view(model)
+    limits = Limits(*limits)
+    impacts = ImpactLog(*impacts)
+    segments = SegmentLog(*segments)
+    fl = model.flight
+    lam, vec, harm, const, omega = fl.lam, fl.vec, fl.harmonic, fl.constant, fl.omega
+    half, half_w = fl.half, fl.half_weight
+    stops = model.stops
+    j, lo, hi, e, u = stops.index, stops.lower, stops.upper, stops.restitution, stops.direction
+    # The reduced flight (exponents, pairing) is the same at both stops.
+    flr = model.held_upper.flight
+    half_r = flr.half
+    stick_velocity = limits.stick_velocity
+    max_impacts = limits.max_impacts
+    max_steps = limits.max_steps
+    imp_t = impacts.time
     n = u.shape[0]
     n2 = 2 * n
-    m2 = lam_r.shape[0]
+    m2 = flr.lam.shape[0]
     window = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t_shift = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t = clock[0]
     mode = int(clock[1])
     depart = int(clock[2])
     toff = clock[3]
-    t_end = t_end - toff
+    t_end = limits.t_end - toff
     w = np.empty(n2, np.complex128)
     nh = half.shape[0]
     nhr = half_r.shape[0]
@@ -362,7 +597,7 @@ def _run_kernel(
     dr = np.empty(nhr, np.complex128)
     lam_rh = np.empty(nhr, np.complex128)
     for k in range(nhr):
-        lam_rh[k] = lam_r[half_r[k]]
+        lam_rh[k] = flr.lam[half_r[k]]
     r = np.empty(m2)
     r2 = np.empty(m2)
     s2 = np.empty(n2)
@@ -372,7 +607,7 @@ def _run_kernel(
     stall = 0
     t_last = -np.inf
     cap_imp = imp_t.shape[0]
-    cap_seg = seg_t.shape[0]
+    cap_seg = segments.time.shape[0]
     reason = _R_TEND
     while True:
         if n_imp >= max_impacts:
@@ -397,27 +632,27 @@ def _run_kernel(
             t_last -= t_shift
         if mode == 0:
             # ---- free flight ----------------------------------------------------------
-            _coeffs(vinv, harm, const, omega, t, s, half, w)
+            _coeffs(fl, t, s, w)
             for k in range(nh):
                 d[k] = half_w[k] * vec[j, half[k]] * w[half[k]]
             # A finite search window keeps the growth allowance of the derivative bound
             # (for round-off-positive Re λ) finite; reaching it just restarts the flight.
             t_win = min(t_end, t + window)
             tc, code, st = first_crossing_kernel(
-                d, lam_h, harm[j], omega, const[j], t, t_win, lo, hi, depart, MAX_STEPS
+                ExpSum(d, lam_h, harm[j], omega, const[j], t), t_win, lo, hi, depart, MAX_STEPS
             )
             steps += st + 1
             if code == EXIT_STICK:
                 # At a stop, at rest relative to it, and pushed onto it: hold.
-                _onto_stop(s, s, n, j, u, hi if depart == 1 else lo)
+                _onto_stop(s, s, stops, hi if depart == 1 else lo)
                 mode = depart
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
                 continue
             tc = max(tc, t)
-            _state_at(lam, vec, harm, const, omega, t, w, tc, half, half_w, s2)
+            _state_at(fl, t, w, tc, s2)
             if code == EXIT_NONE and tc >= t_end:
                 s[:] = s2
                 t = tc
@@ -438,27 +673,27 @@ def _run_kernel(
                 # above ``stick_velocity``). The rest of the chatter sequence is
                 # unresolvable too: end it by holding, as for small rebounds. (Recording a
                 # zero-impulse "impact" here and departing again repeats forever.)
-                _onto_stop(s2, s, n, j, u, stop_val)
+                _onto_stop(s2, s, stops, stop_val)
                 t = tc
                 mode = side
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
                 continue
             imp_t[n_imp] = tc + toff
-            imp_stop[n_imp] = side
+            impacts.stop[n_imp] = side
             s2[j] = stop_val
             for i in range(n):
-                imp_z[n_imp, i] = s2[i]
-                imp_vb[n_imp, i] = s2[n + i]
+                impacts.position[n_imp, i] = s2[i]
+                impacts.velocity_before[n_imp, i] = s2[n + i]
             # Only an approaching velocity gives an impulse (a graze found with the
             # velocity already reversed by round-off is a zero-velocity contact).
             vin = max(vj, 0.0) if side == 1 else min(vj, 0.0)
             for i in range(n):
                 s2[n + i] -= (1.0 + e) * vin * u[i]
             for i in range(n):
-                imp_va[n_imp, i] = s2[n + i]
+                impacts.velocity_after[n_imp, i] = s2[n + i]
             n_imp += 1
             stall = stall + 1 if tc == t_last else 0
             t_last = tc
@@ -468,25 +703,27 @@ def _run_kernel(
             vj_after = s[n + j]
             if abs(vj_after) <= stick_velocity:
                 # End of a chatter sequence? Hold if F_c pushes the absorber onto the stop.
-                _onto_stop(s, s2, n, j, u, s[j])
-                _reduce(s2, keep, n, r)
-                fc = _held_force(row, fh, fc_up if side == 1 else fc_lo, omega, t, r)
+                held = model.held_upper if side == 1 else model.held_lower
+                _onto_stop(s, s2, stops, s[j])
+                _reduce(s2, held.keep, n, r)
+                fc = _held_force(held, omega, t, r)
                 if side * fc <= 0.0:
                     s[:] = s2
                     mode = side
                     depart = 0
-            n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
+            n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
         else:
             # ---- held at a stop: follow F_c until it reaches 0 ------------------------
             side = mode
+            held = model.held_upper if side == 1 else model.held_lower
             stop_val = hi if side == 1 else lo
-            sc = sc_up if side == 1 else sc_lo
-            cf = c_up if side == 1 else c_lo
-            _reduce(s, keep, n, r)
+            p_f = held.modal_harmonic
+            cf = held.modal_constant
+            _reduce(s, held.keep, n, r)
             if m2 > 0:
-                _coeffs(vi_r, s_r, sc, omega, t, r, half_r, wr)
+                _coeffs(held.flight, t, r, wr)
             for k in range(nhr):
-                dr[k] = half_rw[k] * row_v[half_r[k]] * wr[half_r[k]]
+                dr[k] = held.flight.half_weight[k] * held.modal_row[half_r[k]] * wr[half_r[k]]
             fnow = (p_f * np.exp(1j * omega * t)).real + cf
             mag = abs(p_f) + abs(cf)
             for k in range(nhr):
@@ -509,13 +746,14 @@ def _run_kernel(
                     lev = 2.0 * tol_f * side
                     dep = 0
                 t_win = min(t_end, t + window)
+                fsum = ExpSum(dr, lam_rh, p_f, omega, cf, t)
                 if side == 1:
                     tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, -np.inf, lev, dep, MAX_STEPS
+                        fsum, t_win, -np.inf, lev, dep, MAX_STEPS
                     )
                 else:
                     tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, lev, np.inf, dep, MAX_STEPS
+                        fsum, t_win, lev, np.inf, dep, MAX_STEPS
                     )
                 steps += st + 1
                 tc = max(tc, t)
@@ -526,15 +764,15 @@ def _run_kernel(
                 elif code == EXIT_UPPER or code == EXIT_LOWER:
                     release = True
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, half_r, half_rw, r2)
-            _expand(r2, keep, n, j, stop_val, s)
+                _state_at(held.flight, t, wr, tc, r2)
+            _expand(r2, held.keep, n, j, stop_val, s)
             t = tc
             if release:
                 mode = 0
                 depart = side
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, 0, s)
+                n_seg = _log_segment(segments, n_seg, t + toff, 0, s)
             elif t >= t_end:
                 reason = _R_TEND
                 break
@@ -546,15 +784,19 @@ def _run_kernel(
 
 
 @nb.njit(cache=True)
-def _dense_kernel(
-    times, seg_t, seg_mode, seg_s,
-    lam, vec, vinv, harm, const, omega, j, lo, hi,
-    lam_r, v_r, vi_r, s_r, sc_up, sc_lo, keep, half, half_w, half_r, half_rw, out,
-):
-    """Exact states at sorted ``times`` from the segment log (free or held segments)."""
+def _dense_kernel(model, times, segments, out):
+    """Exact states at sorted ``times`` from the segment log (free or held segments).
+
+    ``model`` is a :class:`ModelRecord`, ``segments`` a :class:`SegmentLog` (each passed as
+    ``_plain(record)``); ``out`` has shape (len(times), 2N).
+    """
+    model = _model_view(model)
+    segments = SegmentLog(*segments)
+    seg_t, seg_mode, seg_s = segments.time, segments.mode, segments.state
+    j = model.stops.index
     n2 = seg_s.shape[1]
     n = n2 // 2
-    m2 = lam_r.shape[0]
+    m2 = model.held_upper.flight.lam.shape[0]
     w = np.empty(n2, np.complex128)
     wr = np.empty(m2, np.complex128)
     r = np.empty(m2)
@@ -571,18 +813,18 @@ def _dense_kernel(
             cur = k
             row_s[:] = seg_s[k, :]
             if seg_mode[k] == 0:
-                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w)
+                _coeffs(model.flight, seg_t[k], row_s, w)
             elif m2 > 0:
-                _reduce(row_s, keep, n, r)
-                _coeffs(vi_r, s_r, sc_up if seg_mode[k] == 1 else sc_lo, omega, seg_t[k], r, half_r,
-                        wr)
+                held = model.held_upper if seg_mode[k] == 1 else model.held_lower
+                _reduce(row_s, held.keep, n, r)
+                _coeffs(held.flight, seg_t[k], r, wr)
         if seg_mode[k] == 0:
-            _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, half, half_w, out[i])
+            _state_at(model.flight, seg_t[k], w, t, out[i])
         else:
-            sc = sc_up if seg_mode[k] == 1 else sc_lo
+            held = model.held_upper if seg_mode[k] == 1 else model.held_lower
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, seg_t[k], wr, t, half_r, half_rw, r2)
-            _expand(r2, keep, n, j, hi if seg_mode[k] == 1 else lo, out[i])
+                _state_at(held.flight, seg_t[k], wr, t, r2)
+            _expand(r2, held.keep, n, j, held.position, out[i])
 
 
 # ---------------------------------------------------------------------------------------
@@ -724,12 +966,9 @@ class Simulation:
                                  f"finite and within [{self.t0}, {self.t_final}]")
         order = np.argsort(flat, kind="stable")
         out = np.empty((flat.size, 2 * self.system.ndof))
-        a = self.model.arrays
-        _dense_kernel(
-            np.ascontiguousarray(flat[order]), self.segment_time, self.segment_mode,
-            self.segment_state, a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8],
-            a[11], a[12], a[13], a[14], a[15], a[16], a[17], a[26], a[27], a[28], a[29], out,
-        )
+        segments = SegmentLog(self.segment_time, self.segment_mode, self.segment_state)
+        _dense_kernel(self.model._kernel_model, np.ascontiguousarray(flat[order]),
+                      tuple(segments), out)
         res = np.empty_like(out)
         res[order] = out
         return res.reshape(t.shape + (2 * self.system.ndof,))
@@ -790,13 +1029,21 @@ class Simulation:
             }
             for k, (v, ln) in named.items():
                 vars_[k] = ("impact", v, {"long_name": ln, "units": dl})
-        coords: dict[str, Any] = {"dof": ("dof", np.arange(n))}
+        coords: dict[str, Any] = {
+            "dof": ("dof", np.arange(n), {"long_name": "degree of freedom (0: x, 1: y)",
+                                          "units": "1"})}
         if dense and self.dense_time is not None:
             coords["time"] = ("time", self.dense_time, {"long_name": "time τ", "units": dl})
             vars_["z"] = (("time", "dof"), self.dense_state[:, :n],
                           {"long_name": "coordinates z(τ)", "units": dl})
             vars_["zdot"] = (("time", "dof"), self.dense_state[:, n:],
                              {"long_name": "velocities z'(τ)", "units": dl})
+        # CF units must be UDUNITS strings, so the scale of the dimensionless state goes in
+        # a comment (for the blade-absorber model: z = (θ/ψ₀, ψ/ψ₀), τ = ω₀t).
+        for name, (_dims, _v, a) in {**vars_, **coords}.items():
+            if a.get("units") == dl and name not in ("impact_stop", "sticking_stop", "dof"):
+                a["comment"] = ("dimensionless: the model's scaled coordinates and time (blade-"
+                                "absorber model: x = θ/ψ₀, y = ψ/ψ₀, τ = ω₀t)")
         attrs: dict[str, Any] = {
             "title": "tunedimpact event-driven simulation",
             "status": self.status.name,
@@ -998,7 +1245,7 @@ def simulate(
     if progress is not None and not callable(progress):
         raise ParameterError("progress", progress, "a callable progress(n_impacts, t)")
 
-    a = model.arrays
+    kernel_model = model._kernel_model
     n = sysm.ndof
     clock = np.array([t0, 0.0, float(_initial_mode(model, s)), 0.0])
     seg_t = [np.array([t0])]
@@ -1020,9 +1267,12 @@ def simulate(
         st_t = np.empty(cap_seg)
         st_m = np.empty(cap_seg, np.int8)
         st_s = np.empty((cap_seg, 2 * n))
+        limits = Limits(stick_velocity=stick_velocity, t_end=t_end, max_impacts=want,
+                        max_steps=max_steps - total_steps)
         ni, ns, steps, reason = _run_kernel(
-            s, clock, *a, stick_velocity, t_end, want, max_steps - total_steps,
-            imp_t, imp_stop, imp_z, imp_vb, imp_va, st_t, st_m, st_s,
+            kernel_model, tuple(limits), s, clock,
+            tuple(ImpactLog(imp_t, imp_stop, imp_z, imp_vb, imp_va)),
+            tuple(SegmentLog(st_t, st_m, st_s)),
         )
         total_imp += ni
         total_steps += steps

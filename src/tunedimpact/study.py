@@ -23,12 +23,12 @@ existing cluster (see :func:`make_executor`).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
 import hashlib
 import json
 import math
 import os
-import shutil
 import tomllib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from .model import PARAMETER_FIELDS, ParameterError, Parameters
+from .outputs import hold_interrupts, interrupt_pending
 
 __all__ = [
     "Analysis",
@@ -81,6 +82,10 @@ class SpecError(ParameterError):
 #: at once, not after trying to allocate terabytes).
 MAX_AXIS = 10_000_000
 MAX_POINTS = 100_000_000
+#: Largest number of blocks (tasks, and chunk files per output array): each costs ~10 ms of
+#: store writes and scheduler bookkeeping, whatever its size. The automatic block size grows
+#: so that a grid within MAX_POINTS stays within this where its last axis allows.
+MAX_BLOCKS = 100_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,6 +202,14 @@ def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -
     return arr
 
 
+def _check_distinct(key: str, given: Any, axis: np.ndarray) -> None:
+    """Refuse an axis with a repeated value (after unit conversion: "4 in" = "101.6 mm")."""
+    srt = np.sort(axis)
+    same = np.flatnonzero(np.abs(np.diff(srt)) <= 1e-12 * np.maximum(np.abs(srt[1:]), 1e-300))
+    if same.size:
+        raise SpecError(key, given, f"distinct values ({srt[same[0]]:g} appears more than once)")
+
+
 @dataclasses.dataclass(frozen=True)
 class StudySpec:
     """A validated study spec (see :func:`parse_spec`)."""
@@ -226,16 +239,27 @@ class StudySpec:
 
     def parameters_at(self, index: tuple[int, ...]) -> tuple[Parameters, float | None]:
         """Parameters (and σ, if gridded) at a grid index."""
+        p, sigma, _design = self.point_at(index)
+        return p, sigma
+
+    def point_at(self, index: tuple[int, ...]):
+        """``(Parameters, σ or None, Design or None)`` at a grid index."""
         kw = dict(self.base if self.design is None else self.design)
         sigma = None
+        speed = None
         for (name, axis), i in zip(self.grid.items(), index, strict=True):
             if name == "sigma":
                 sigma = float(axis[i])
+            elif name == "speed":
+                speed = float(axis[i]) * _RPM
             else:
                 kw[name] = float(axis[i])
         if self.design is not None:
-            return _make_design(kw).to_parameters(), sigma
-        return _make_parameters(kw), sigma
+            d = _make_design(kw)
+            if speed is not None:
+                sigma = speed / d.natural_frequency
+            return d.to_parameters(), sigma, d
+        return _make_parameters(kw), sigma, None
 
 
 def _make_design(kw: dict[str, Any]):
@@ -259,6 +283,97 @@ def _make_parameters(kw: dict[str, Any]) -> Parameters:
     return Parameters(**kw)
 
 
+#: Design fields that set ω₀ (σ = Ω/ω₀) and the force scale K_tψ₀/L (f = F₀L/(K_tψ₀)).
+_SPEED_SCALE_FIELDS = ("omega0", "torsional_stiffness", "modal_mass", "blade_length")
+_FORCE_SCALE_FIELDS = _SPEED_SCALE_FIELDS + ("rattle_angle",)
+_RPM = math.pi / 30.0  # rad/s per rpm
+
+
+def _base_design(design: dict[str, Any], grid: dict[str, np.ndarray]):
+    """The design at the first point of the grid (for the scales that do not vary)."""
+    kw = dict(design)
+    kw.update({k: float(v[0]) for k, v in grid.items() if k not in ("sigma", "speed")})
+    return _make_design(kw)
+
+
+def _unit_error(key: str, value: Any, exc: ParameterError) -> SpecError:
+    """A unit problem of ``value`` as a one-line SpecError naming ``key``: "grid.speed =
+    '900 N' is not an angular speed ('N' is a unit of force): must be one such as rad/s, …"."""
+    msg = str(exc.allowed)
+    if isinstance(value, str) and msg.startswith(f"{value!r} "):
+        problem, sep, allowed = msg[len(repr(value)) + 1:].partition("expected ")
+        if sep:
+            return SpecError(key, value, allowed, problem=problem.rstrip(" :;"))
+    return SpecError(key, value, msg)
+
+
+def _grid_converter(key: str, dim: str | None, design: dict[str, Any] | None):
+    """Entry converter of a physical grid axis: SI for design quantities, rpm for ``speed``;
+    a force amplitude may also be given as its moment about the pivot (N*m)."""
+    from .units import _tip_force, parse_quantity
+
+    def convert(q):
+        try:
+            if key == "speed":
+                if design is None:
+                    raise SpecError("grid.speed", q, "used with a [design] table (for ω₀); "
+                                    "use grid.sigma with [parameters]")
+                if not isinstance(q, str):
+                    raise SpecError("grid.speed", q, 'a speed with a unit, e.g. "900 rpm"',
+                                    problem="has the wrong type")
+                return parse_quantity(q, "angular_speed", "grid.speed") / _RPM
+            if key == "force_amplitude" and isinstance(q, str) and "blade_length" in design:
+                # a moment F₀L about the pivot needs L; with L gridded only forces are taken
+                return _tip_force(q, parse_quantity(design["blade_length"], "length"),
+                                  "grid.force_amplitude")
+            return parse_quantity(q, dim, f"grid.{key}")
+        except SpecError:
+            raise
+        except ParameterError as exc:
+            raise _unit_error(f"grid.{key}", q, exc) from None
+
+    return convert
+
+
+def _sweep_converter(key: str, value: Any, design: dict[str, Any] | None,
+                     grid: dict[str, np.ndarray]):
+    """Entry converter of a sweep axis given with units (speeds → σ, forces → f), or None.
+
+    Only possible where the scale is one number for the whole study: ω₀ for speeds, K_tψ₀/L
+    for forces; a grid over a quantity that changes the scale is refused (give σ or f)."""
+    entries = list(value.values()) if isinstance(value, dict) else (
+        value if isinstance(value, list) else [value])
+    if not any(isinstance(e, str) for e in entries):
+        return None
+    if design is None or key not in ("sigma", "force"):
+        return None  # _axis refuses the strings with its own message
+    fields = _SPEED_SCALE_FIELDS if key == "sigma" else _FORCE_SCALE_FIELDS
+    varying = [f for f in fields if f in grid]
+    what = "speeds" if key == "sigma" else "forces"
+    if varying:
+        raise SpecError(f"sweep.{key}", value,
+                        f"numbers ({'σ' if key == 'sigma' else 'f'}): {what} with units need one "
+                        f"scale for the whole study, and grid.{varying[0]} changes it")
+    from .units import dimensionless_force, parse_quantity
+
+    try:
+        d = _base_design(design, grid)
+    except (ParameterError, TypeError) as exc:
+        raise SpecError(f"sweep.{key}", value, f"a valid [design] to convert {what} ({exc})") from None
+
+    def convert(q):
+        if not isinstance(q, str):
+            return q
+        try:
+            if key == "sigma":
+                return parse_quantity(q, "angular_speed", "sweep.sigma") / d.natural_frequency
+            return dimensionless_force(q, d)
+        except ParameterError as exc:
+            raise _unit_error(f"sweep.{key}", q, exc) from None
+
+    return convert
+
+
 def parse_spec(data: dict[str, Any]) -> StudySpec:
     """Validate a study spec given as a dict (the parsed TOML).
 
@@ -267,7 +382,17 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     allowed), ``[grid]`` (axes over any of μ, α, δ, ñ, n, e, f, ζ₁, ζ₂, σ: a list or
     ``{start, stop, num}``), ``[sweep]`` (analysis-specific axes such as the σ range of a
     peak-response sweep), ``[options]`` (analysis options) and ``[execution]``
-    (``block``: grid points per task and per stored chunk).
+    (``block``: grid points per task and per stored chunk, counted along the last grid axis;
+    0 or absent: automatic, at least 16 points and at most :data:`MAX_BLOCKS` blocks).
+    Axis values must be distinct (a repeated value would be computed twice and make the
+    stored coordinate ambiguous).
+
+    With a physical ``[design]`` table instead of ``[parameters]`` (quantities with units,
+    see :class:`~tunedimpact.units.Design`), grid axes may be design quantities with units
+    (stored in SI), ``speed`` with units instead of ``sigma`` (stored in rpm; σ = Ω/ω₀ per
+    point) and ``force_amplitude`` in N or as a moment in N·m; ``[sweep]`` ``sigma`` and
+    ``force`` entries may be speeds and forces with units when ω₀ (speeds) or K_tψ₀/L
+    (forces) is the same at every grid point.
 
     Parameters
     ----------
@@ -305,7 +430,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     grid_fields: tuple[str, ...] = GRID_FIELDS
     dims_of: dict[str, str] = {}
     if design is not None:
-        from .units import DESIGN_DIMENSIONS, Design, parse_quantity
+        from .units import DESIGN_DIMENSIONS, Design
 
         if not isinstance(design, dict):
             raise SpecError("design", design, "a table of physical quantities")
@@ -323,7 +448,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         dims_of = dict(DESIGN_DIMENSIONS)
         grid_fields = tuple(
             f for f in fields if f not in ("placement", "damping", "impact_law")
-        ) + ("zeta1", "zeta2", "sigma")
+        ) + ("zeta1", "zeta2", "sigma", "speed")
     grid_in = data.get("grid", {})
     if not isinstance(grid_in, dict) or not grid_in:
         raise SpecError("grid", grid_in, "a non-empty table of axes")
@@ -334,23 +459,23 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         if k in base or (design is not None and k in design):
             raise SpecError(f"grid.{k}", v, "not also fixed in [parameters] or [design]")
         convert = None
-        if k in dims_of:
-            dim = dims_of[k]
-
-            def convert(q, dim=dim, k=k):  # "4 in" -> 0.1016 (SI)
-                try:
-                    return parse_quantity(q, dim, f"grid.{k}")
-                except ParameterError as exc:
-                    raise SpecError(f"grid.{k}", q, exc.allowed) from None
+        if k in dims_of or k == "speed":
+            convert = _grid_converter(k, dims_of.get(k), design)
 
         grid[k] = _axis(f"grid.{k}", v, convert)
+        _check_distinct(f"grid.{k}", v, grid[k])
     if math.prod(len(v) for v in grid.values()) > MAX_POINTS:
         raise SpecError("grid", {k: len(v) for k, v in grid.items()},
                         f"at most {MAX_POINTS} points in all")
-    if an.needs_sigma and "sigma" not in grid:
-        raise SpecError("grid.sigma", None, f"present for analysis {name!r}")
-    if not an.needs_sigma and "sigma" in grid:
-        raise SpecError("grid.sigma", grid_in["sigma"], f"absent for analysis {name!r} (use [sweep])")
+    if "sigma" in grid and "speed" in grid:
+        raise SpecError("grid.speed", grid_in["speed"], "absent when grid.sigma is given (one of them)")
+    speed_key = "speed" if "speed" in grid else "sigma"
+    if an.needs_sigma and speed_key not in grid:
+        raise SpecError("grid.sigma", None, f"present for analysis {name!r} "
+                        "(or grid.speed with units and a [design])")
+    if not an.needs_sigma and speed_key in grid:
+        raise SpecError(f"grid.{speed_key}", grid_in[speed_key],
+                        f"absent for analysis {name!r} (use [sweep])")
     sweep_in = data.get("sweep", {})
     if not isinstance(sweep_in, dict):
         raise SpecError("sweep", sweep_in, "a table")
@@ -358,7 +483,8 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     for k, v in sweep_in.items():
         if k not in an.sweep_keys:
             raise SpecError(f"sweep.{k}", v, f"one of {', '.join(an.sweep_keys) or '(none)'}")
-        sweep[k] = _axis(f"sweep.{k}", v)
+        sweep[k] = _axis(f"sweep.{k}", v, _sweep_converter(k, v, design, grid))
+        _check_distinct(f"sweep.{k}", v, sweep[k])
     for k in an.sweep_keys:
         if k not in sweep:
             raise SpecError(f"sweep.{k}", None, f"present for analysis {name!r}")
@@ -397,9 +523,17 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     if isinstance(block, bool) or not isinstance(block, int) or block < 0:
         raise SpecError("execution.block", block, "an integer >= 0 (0: automatic)")
     last = list(grid.values())[-1]
+    npoints = math.prod(len(v) for v in grid.values())
     if block == 0:
-        block = max(1, min(len(last), 16))
+        block = max(1, min(len(last), max(16, math.ceil(npoints / MAX_BLOCKS))))
     block = min(block, len(last))
+    nblocks = (npoints // len(last)) * math.ceil(len(last) / block)
+    if nblocks > MAX_BLOCKS:
+        raise SpecError(
+            "execution.block", block,
+            f"large enough for at most {MAX_BLOCKS} blocks (this grid gives {nblocks}; blocks "
+            "run along the last grid axis, so put the longest axis last or use a larger block)",
+        )
     title = data.get("title", "")
     if not isinstance(title, str):
         raise SpecError("title", title, "a string")
@@ -417,7 +551,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
                 field = f"parameters.{exc.field}"
             else:
                 field = exc.field
-            raise SpecError(field, exc.value, exc.allowed) from None
+            raise _unit_error(field, exc.value, exc) from None
         except TypeError as exc:
             import re
 
@@ -428,12 +562,17 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
                                 problem="is missing") from None
             raise SpecError("parameters" if design is None else "design", None, str(exc),
                             problem="is inconsistent") from None
+    # Each axis value is checked with the other axes at their first value, as they are in
+    # the study: alone it could lack a quantity that another axis supplies (gridding
+    # absorber_mass beside ball_radius once reported mass_ratio as "missing").
+    first = {k: float(a[0]) for k, a in grid.items() if k not in ("sigma", "speed")}
     for axis_name, axis in grid.items():
-        for v in axis:
+        for v in _checked_values(axis):
             kw = dict(base if design is None else design)
-            if axis_name == "sigma":
+            kw.update(first)
+            if axis_name in ("sigma", "speed"):
                 if v < 0:
-                    raise SpecError("grid.sigma", float(v), "finite and >= 0")
+                    raise SpecError(f"grid.{axis_name}", float(v), "finite and >= 0")
                 continue
             kw[axis_name] = float(v)
             try:
@@ -457,6 +596,20 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     )
     return StudySpec(name, dict(base), grid, sweep, options, block, title, canonical,
                      None if design is None else dict(design))
+
+
+#: Grid values checked one by one when a spec is read (~50 µs each); a longer axis is
+#: checked at its ends and at this many evenly spaced values, and a point that still turns
+#: out invalid is stored as failed with its message, like any point whose analysis fails.
+_CHECK_VALUES = 10_000
+
+
+def _checked_values(axis: np.ndarray) -> np.ndarray:
+    """The values of ``axis`` that :func:`parse_spec` checks (all of a short axis)."""
+    if axis.size <= _CHECK_VALUES:
+        return axis
+    pick = np.linspace(0, axis.size - 1, _CHECK_VALUES).round().astype(int)
+    return np.concatenate([axis[pick], [axis.min(), axis.max()]])
 
 
 def load_spec(path: str | Path) -> StudySpec:
@@ -491,20 +644,78 @@ def _blocks(spec: StudySpec) -> Iterator[tuple[int, tuple[int, ...], slice]]:
             bid += 1
 
 
+def _derived_outputs(spec: StudySpec) -> dict[str, tuple[tuple[str, ...], tuple[int, ...], dict]]:
+    """Per-point variables stored beside the analysis outputs: the dimensionless groups the
+    grid point has (μ, ñ, γ, and f, σ or the speed for a physical design) and, for a design
+    with a rattle angle, every result in units of ψ₀ also as an angle [deg] and, for the
+    blade, a tip displacement [mm]. ``{name: (extra dims, shape, attrs)}``."""
+    from ._labels import SCALES, cf_attrs
+
+    out: dict[str, tuple[tuple[str, ...], tuple[int, ...], dict]] = {
+        "mu": ((), (), cf_attrs("mass ratio μ = m/M at the grid point")),
+        "n_tilde": ((), (), cf_attrs("absorber tuning order ñ = √((α+δ)/γ) at the grid point")),
+        "gamma": ((), (), cf_attrs("absorber path ratio γ = d/L at the grid point")),
+    }
+    if spec.design is None:
+        return out
+    out["f"] = ((), (), cf_attrs("force amplitude f = F₀L/(K_t ψ₀) at the grid point"))
+    if "speed" in spec.grid:
+        out["sigma"] = ((), (), cf_attrs("rotor speed σ = Ω/ω₀ at the grid point", "omega0"))
+    elif "sigma" in spec.grid:
+        out["speed"] = ((), (), {"long_name": "rotor speed Ω at the grid point", "units": "rpm"})
+    if spec.design.get("rattle_angle") is None and "rattle_angle" not in spec.grid:
+        return out
+    outs = ANALYSES[spec.analysis].outputs(spec.sweep, spec.options)
+    for name, (edims, eshape, attrs) in outs.items():
+        if attrs.get("comment") != SCALES["psi0"]:
+            continue
+        ln = attrs.get("long_name", name)
+        out[f"{name}_deg"] = (edims, eshape, cf_attrs(f"{ln}, as an angle θ = x ψ₀ or ψ = y ψ₀",
+                                                      "degree"))
+        if name.startswith(("x", "X", "peak_x")):  # a blade quantity (x = θ/ψ₀)
+            out[f"{name}_tip_mm"] = (edims, eshape, cf_attrs(
+                f"{ln}, as the blade tip displacement L θ", "mm"))
+    return out
+
+
+def _derived_values(name: str, p: Parameters, sigma, design, values: dict) -> Any:
+    from .units import physical_angle, speed_from_sigma, tip_displacement
+
+    if name == "mu":
+        return p.mass_ratio
+    if name == "n_tilde":
+        return p.tuning
+    if name == "gamma":
+        return p.gamma
+    if name == "f":
+        return p.force
+    if name == "sigma":
+        return sigma
+    if name == "speed":
+        return speed_from_sigma(sigma, design, "rpm")
+    if name.endswith("_tip_mm"):
+        return tip_displacement(values[name[:-len("_tip_mm")]], design, "mm")
+    return physical_angle(values[name[:-len("_deg")]], design, "deg")
+
+
 def _compute_block(spec: StudySpec, outer: tuple[int, ...], sl: slice) -> dict[str, np.ndarray]:
     """Run the analysis on one block (executes on a worker)."""
     an = ANALYSES[spec.analysis]
     outs = an.outputs(spec.sweep, spec.options)
+    derived = _derived_outputs(spec)
     n = sl.stop - sl.start
-    result = {k: np.full((n,) + shp, np.nan) for k, (_d, shp, _a) in outs.items()}
+    result = {k: np.full((n,) + shp, np.nan)
+              for k, (_d, shp, _a) in {**outs, **derived}.items()}
     status = np.zeros(n, dtype=np.int8)
     messages = [""] * n
     for i, j in enumerate(range(sl.start, sl.stop)):
         try:
-            p, sigma = spec.parameters_at(outer + (j,))
+            p, sigma, design = spec.point_at(outer + (j,))
             values = an.compute(p, sigma, spec.sweep, spec.options)
             for k in outs:
                 result[k][i] = values[k]
+            for k in derived:
+                result[k][i] = _derived_values(k, p, sigma, design, values)
         except (ParameterError, ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
             status[i] = STATUS_FAILED
             messages[i] = f"{type(exc).__name__}: {exc}"[:200]
@@ -519,31 +730,48 @@ def _create_store(spec: StudySpec, path: Path):
 
     an = ANALYSES[spec.analysis]
     outs = an.outputs(spec.sweep, spec.options)
+    from .outputs import remove_store, store_marker_attrs
+
     tmp = path.with_name(path.name + ".creating")
     if tmp.exists():
-        shutil.rmtree(tmp)
+        remove_store(tmp)  # a creation cut short earlier (refused unless it carries our marker)
+    tmp.mkdir()
     root = zarr.open_group(str(tmp), mode="w")
+    # The marker comes first, so that a creation cut short is recognised as ours next time.
+    root.attrs.update(store_marker_attrs(spec.digest))
     dims = spec.dims
     chunks_grid = (1,) * (len(dims) - 1) + (spec.block,)
+    from ._labels import cf_attrs
     from .units import DESIGN_DIMENSIONS, SI_UNITS
 
     for name, axis in spec.grid.items():
         a = root.create_array(name, shape=axis.shape, dtype="f8", dimension_names=[name])
         a[:] = axis
+        if name == "speed":
+            a.attrs.update({"long_name": "rotor speed Ω", "units": "rpm"})
+            continue
         unit = SI_UNITS.get(DESIGN_DIMENSIONS.get(name, ""), "1")
-        a.attrs.update({"long_name": name.replace("_", " "), "units": unit})
+        a.attrs.update(cf_attrs(_GRID_LONG_NAMES.get(name, name.replace("_", " ")),
+                                "omega0" if name == "sigma" else unit))
     for name, axis in spec.sweep.items():
         # Sweep axes that are not output dimensions are kept as coordinates of their own.
         if name not in {d for dims_, _s, _a in outs.values() for d in dims_}:
             a = root.create_array(f"sweep_{name}", shape=axis.shape, dtype="f8",
                                   dimension_names=[f"sweep_{name}"])
             a[:] = axis
-            a.attrs.update({"long_name": f"swept {name}", "units": "1"})
+            a.attrs.update(cf_attrs(f"swept {_GRID_LONG_NAMES.get(name, name)}",
+                                    "omega0" if name == "sigma" else "1"))
     extra = an.coords(spec.sweep, spec.options) if an.coords else {}
     for name, axis in extra.items():
         a = root.create_array(name, shape=np.shape(axis), dtype="f8", dimension_names=[name])
         a[:] = axis
-    for name, (edims, eshape, attrs) in outs.items():
+        a.attrs.update(cf_attrs(_GRID_LONG_NAMES.get(name, name.replace("_", " ")),
+                                "omega0" if name == "sigma" else "1"))
+    for name, dim, values, attrs in _physical_sweep_coords(spec, set(extra)):
+        a = root.create_array(name, shape=values.shape, dtype="f8", dimension_names=[dim])
+        a[:] = values
+        a.attrs.update(attrs)
+    for name, (edims, eshape, attrs) in {**outs, **_derived_outputs(spec)}.items():
         a = root.create_array(
             name,
             shape=spec.shape + tuple(eshape),
@@ -557,12 +785,13 @@ def _create_store(spec: StudySpec, path: Path):
         "status", shape=spec.shape, chunks=chunks_grid, dtype="i1", fill_value=-1,
         dimension_names=list(dims),
     )
-    st.attrs.update({"long_name": "point status", "flag_values": "-1 0 1",
+    st.attrs.update({"long_name": "point status", "units": "1", "flag_values": [-1, 0, 1],
                      "flag_meanings": "not_computed ok failed"})
-    root.create_array(
+    msg = root.create_array(
         "message", shape=spec.shape, chunks=chunks_grid, dtype=str, fill_value="",
         dimension_names=list(dims),
     )
+    msg.attrs.update({"long_name": "error message of a failed point"})
     nblocks = sum(1 for _ in _blocks(spec))
     # The done-markers live in a subgroup, out of sight of xarray's view of the results.
     root.create_group("progress").create_array(
@@ -584,11 +813,57 @@ def _create_store(spec: StudySpec, path: Path):
         # zarr-python's own consolidated metadata for format 3; xarray reads it.
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(str(tmp))
+    if path.is_dir():  # an empty folder given as --out: os.replace takes its place
+        path.rmdir()
     os.replace(tmp, path)  # the store appears complete or not at all
+
+
+#: long_name of the dimensionless grid and sweep axes in a store.
+_GRID_LONG_NAMES = {
+    "mass_ratio": "mass ratio μ = m/M", "alpha": "absorber position α", "delta": "hub ratio δ = R/L",
+    "tuning": "absorber tuning order ñ", "order": "engine order n",
+    "restitution": "coefficient of restitution e", "force": "force amplitude f = F₀L/(K_t ψ₀)",
+    "zeta1": "modal damping ratio ζ₁", "zeta2": "modal damping ratio ζ₂",
+    "sigma": "rotor speed σ = Ω/ω₀", "point": "Poincaré point index",
+}
+
+
+def _physical_sweep_coords(spec: StudySpec, output_axes: set[str]):
+    """``(name, dim, values, attrs)`` of the physical companions of the sweep axes (speed in
+    rpm beside σ, F₀ in N beside f) for a design whose ω₀ / K_tψ₀/L is one number for the
+    whole study; none otherwise."""
+    if spec.design is None:
+        return []
+    from .units import physical_force, speed_from_sigma
+
+    out = []
+    try:
+        d = _base_design(spec.design, spec.grid)
+    except (ParameterError, TypeError):
+        return []
+    if ("sigma" in spec.sweep and "sigma" not in spec.grid
+            and not any(f in spec.grid for f in _SPEED_SCALE_FIELDS)):
+        dim = "sigma" if "sigma" in output_axes else "sweep_sigma"
+        out.append(("speed", dim, np.asarray(speed_from_sigma(spec.sweep["sigma"], d, "rpm")),
+                    {"long_name": "rotor speed Ω of the swept σ", "units": "rpm"}))
+    if ("force" in spec.sweep and "force_amplitude" not in spec.grid and d.stiffness is not None
+            and d.rattle_angle is not None
+            and not any(f in spec.grid for f in _FORCE_SCALE_FIELDS)):
+        dim = "force" if "force" in output_axes else "sweep_force"
+        values = np.array([physical_force(f, d, "N") for f in spec.sweep["force"]])
+        out.append(("force_amplitude", dim, values,
+                    {"long_name": "tip force amplitude F₀ of the swept f", "units": "N"}))
+    return out
 
 
 def _done_blocks(root) -> np.ndarray:
     arr = root["progress/done"]
+    try:
+        # One read of all markers: element by element takes ~0.4 ms each (an hour for the
+        # 6 million blocks of a 1e8-point grid) before the first block starts.
+        return np.asarray(arr[:]) == 1
+    except Exception:  # a marker torn by a kill: find it element by element below
+        pass
     done = np.zeros(arr.shape[0], dtype=bool)
     for i in range(arr.shape[0]):
         try:
@@ -612,6 +887,7 @@ def run_study(
     executor: cf.Executor | None = None,
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
+    log: Callable[[str], None] | None = None,
 ):
     """Run (or resume) a study into a Zarr store and return the result as a Dataset.
 
@@ -629,7 +905,11 @@ def run_study(
         ``progress(done_points, total_points)``, called after every stored block (and once
         at the start with what was already done).
     overwrite : bool
-        Discard an existing store instead of resuming.
+        Replace an existing store instead of resuming it. Only a store tunedimpact made
+        (it carries the marker :data:`tunedimpact.outputs.STORE_MARKER`) is replaced, and
+        only once the new one, built beside it, is complete.
+    log : callable, optional
+        ``log(message)`` for one-line notes, such as how many blocks a resumed run reuses.
 
     Returns
     -------
@@ -641,18 +921,69 @@ def run_study(
     ------
     SpecError
         If the store was made from a different spec.
+    tunedimpact.outputs.OutputError
+        If ``store`` is not a usable store path (an existing folder that is not a store, the
+        current directory, a file, ...); nothing is touched.
+    tunedimpact.outputs.Interrupted
+        On SIGINT/SIGTERM (or a KeyboardInterrupt); its ``detail`` says how many blocks are
+        saved. Running again resumes.
     """
+    from .outputs import Interrupted, check_store
+
+    path = check_store(store, "store", overwrite=overwrite)
+    target = path
+    counter = [0, 0]  # blocks saved, blocks in all
+    try:
+        # Interrupts are held everywhere (zarr and Dask wait on event-loop threads, where a
+        # KeyboardInterrupt would leave coroutines never awaited and a block half written)
+        # except around a block computed in this process, which may be cut at any moment.
+        with hold_interrupts():
+            target = _prepare_store(spec, path, overwrite)
+            _fill_store(spec, target, executor, progress, log, counter)
+            if target != path:
+                _swap_in(target, path)
+                target = path
+            ds = open_study(path)
+    except KeyboardInterrupt as exc:
+        nsaved, nblocks = counter
+        where = str(target)
+        if target != path:
+            where += f" (beside {path}, which is untouched)"
+        raise Interrupted(
+            f"{nsaved}/{nblocks} blocks saved in {where}; run the same command to resume",
+            getattr(exc, "code", 130),
+        ) from None
+    return ds
+
+
+def _prepare_store(spec: StudySpec, path: Path, overwrite: bool) -> Path:
+    """The store to fill: ``path``, or with ``overwrite`` a new one beside an existing one."""
+    from .outputs import check_store, remove_store
+
+    target = path
+    if overwrite and path.is_dir() and any(path.iterdir()):
+        # Build the new store beside the old one and swap it in only when complete: an
+        # interrupt or failure midway leaves the old result intact (and the same command
+        # resumes the new one).
+        target = path.with_name(path.name + _NEW_SUFFIX)
+        check_store(target, "store")
+        if target.is_dir() and any(target.iterdir()) and _store_digest(target) != spec.digest:
+            remove_store(target)  # an earlier, unfinished --overwrite of another spec
+    if not target.is_dir() or not any(target.iterdir()):
+        _create_store(spec, target)
+    return target
+
+
+def _fill_store(spec, target: Path, executor, progress, log, counter: list[int]) -> None:
+    """Compute and store every missing block; ``counter`` = [blocks saved, blocks]."""
     import zarr
 
-    path = Path(store)
-    if path.exists() and overwrite:
-        shutil.rmtree(path)
-    if not path.exists():
-        _create_store(spec, path)
-    root = zarr.open_group(str(path), mode="r+")
+    from .outputs import allow_interrupts, take_interrupt
+
+    root = zarr.open_group(str(target), mode="r+")
     if root.attrs.get("spec_sha256") != spec.digest:
         raise SpecError(
-            "store", str(path),
+            "store", str(target),
             "a store made from this same spec (it was made from a different one; "
             "use another --out or --overwrite)",
         )
@@ -661,26 +992,69 @@ def run_study(
     sizes = {bid: sl.stop - sl.start for bid, _o, sl in blocks}
     total = int(np.prod(spec.shape))
     finished = sum(sizes[b] for b in range(len(blocks)) if done[b])
+    todo = [(bid, o, sl) for bid, o, sl in blocks if not done[bid]]
+    counter[:] = [len(blocks) - len(todo), len(blocks)]
+    if log and counter[0] and todo:
+        log(f"resuming {target}: {counter[0]} blocks reused, {len(todo)} to compute")
     if progress:
         progress(finished, total)
-    todo = [(bid, o, sl) for bid, o, sl in blocks if not done[bid]]
     if executor is None:
         for bid, o, sl in todo:
-            res = _compute_block(spec, o, sl)
+            with allow_interrupts():  # an interrupt here loses this block only
+                res = _compute_block(spec, o, sl)
             _write_block(root, spec, o, sl, res, bid)
+            counter[0] += 1
             finished += sizes[bid]
             if progress:
                 progress(finished, total)
-    else:
-        futures = {executor.submit(_compute_block, spec, o, sl): (bid, o, sl) for bid, o, sl in todo}
-        for fut in cf.as_completed(futures):
-            bid, o, sl = futures[fut]
-            res = fut.result()
-            _write_block(root, spec, o, sl, res, bid)
-            finished += sizes[bid]
-            if progress:
-                progress(finished, total)
-    return open_study(path)
+        return
+    futures = {executor.submit(_compute_block, spec, o, sl): (bid, o, sl) for bid, o, sl in todo}
+    pending = set(futures)
+    try:
+        while pending:
+            # short waits, so that a held signal is seen within 0.2 s
+            ready, pending = cf.wait(pending, timeout=0.2, return_when=cf.FIRST_COMPLETED)
+            for fut in ready:
+                bid, o, sl = futures[fut]
+                _write_block(root, spec, o, sl, fut.result(), bid)
+                counter[0] += 1
+                finished += sizes[bid]
+                if progress:
+                    progress(finished, total)
+                stop = take_interrupt()
+                if stop is not None:
+                    raise stop
+            stop = take_interrupt()
+            if stop is not None:
+                raise stop
+    finally:
+        # A Dask client releases its own futures when it closes (cancelling them here only
+        # makes its event loop log each one).
+        if pending and not type(executor).__module__.startswith("distributed"):
+            for fut in pending:
+                fut.cancel()
+
+
+def _swap_in(new: Path, path: Path) -> None:
+    """Replace the store ``path`` by the complete store ``new`` (two renames, then delete)."""
+    from .outputs import remove_store
+
+    old = path.with_name(path.name + _OLD_SUFFIX)
+    if old.exists():
+        remove_store(old)
+    os.replace(path, old)
+    os.replace(new, path)
+    remove_store(old)
+
+
+#: Suffixes of the stores an --overwrite builds beside the old one and moves it aside to.
+_NEW_SUFFIX, _OLD_SUFFIX = ".tunedimpact-new", ".tunedimpact-old"
+
+
+def _store_digest(path: Path) -> str | None:
+    from .outputs import store_marker
+
+    return (store_marker(path) or {}).get("spec_sha256")
 
 
 def open_study(store: str | Path):
@@ -739,11 +1113,141 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
         # The worker processes inherit this process's environment when they are spawned, and
         # every earlier LocalCluster's nannies have written Dask's default pre-spawn variables
         # into it (``os.environ.update``), so the config alone does not keep them out.
-        with _environ_without(_WORKER_ENV_DROP):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-        with cluster, Client(cluster) as client:
+        cluster = client = None
+        try:
+            with _environ_without(_WORKER_ENV_DROP), hold_interrupts():
+                # ":0": the scheduler's HTTP endpoint on a free port (None means 8787, and a
+                # warning on stderr whenever another cluster has that port).
+                cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0")
+                client = Client(cluster)
+                # Ctrl-C in a terminal reaches the whole process group. The workers are
+                # spawned while this process ignores SIGINT, so they ignore it from their
+                # first instruction on (an ignored signal stays ignored across exec) and the
+                # main process alone shuts the cluster down: no traceback from every worker.
+                # The window is only the spawning itself, not the workers' start.
+                if interrupt_pending() is None:
+                    with _sigint_ignored():
+                        cluster.scale(n)
+                        _wait_spawned(cluster, n)
+                    _wait_connected(client, n)
             yield client.get_executor(pure=False)
+        finally:
+            import sys
+
+            interrupted = sys.exc_info()[1] is not None  # an interrupt or an error
+            # Shut down whatever was started, also after an interrupt; a second Ctrl-C
+            # during the shutdown is ignored rather than leaving workers behind.
+            with hold_interrupts(swallow=True):
+                _close_cluster(cluster, client, hurry=interrupted)
+
+
+@contextmanager
+def _sigint_ignored():
+    """SIGINT ignored inside (main thread only): processes spawned there inherit that."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _wait_spawned(cluster, n: int, timeout: float = 60.0) -> None:
+    """Wait until the cluster's ``n`` worker processes exist (not yet connected)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and interrupt_pending() is None:
+        pids = [getattr(w, "pid", None) for w in list(cluster.workers.values())]
+        if len(pids) >= n and all(pids):
+            return
+        time.sleep(0.01)
+
+
+def _wait_connected(client, n: int, timeout: float = 120.0) -> None:
+    """Wait until ``n`` workers are connected; return early on an interrupt (held)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while interrupt_pending() is None:
+        try:
+            client.wait_for_workers(n, timeout=0.5)
+            return
+        except TimeoutError:
+            if time.monotonic() > deadline:
+                raise OSError(f"the embedded Dask cluster's {n} workers did not start within "
+                              f"{timeout:.0f} s") from None
+
+
+#: Seconds the workers of an interrupted study get to stop before they are killed: their
+#: running block is lost anyway (it is recomputed on resume), and Dask would wait up to
+#: 4 s per worker for it.
+_HURRY_S = 0.5
+
+
+def _close_cluster(cluster, client, *, hurry: bool) -> None:
+    """Close the embedded cluster; after an interrupt quietly and within a few seconds."""
+    import logging
+    import threading
+
+    levels = {}
+    timer = None
+    if hurry:
+        # Dask logs every cancelled task and broken heartbeat of a cluster going down;
+        # after an interrupt those are expected and the user gets one line instead.
+        # (Dask's logging config gives some children, such as tornado.application, levels of
+        # their own, so each existing logger of these families is raised.)
+        names = [n for n in list(logging.root.manager.loggerDict)
+                 if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+        for name in {"distributed", "tornado", "asyncio", *names}:
+            levels[name] = logging.getLogger(name).level
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        pids = [getattr(w, "pid", None) for w in getattr(cluster, "workers", {}).values()]
+        # started once the client is closed, so that the nannies are closing (a nanny whose
+        # worker dies while it runs starts a new one)
+        timer = threading.Timer(_HURRY_S, _kill_children, args=([p for p in pids if p],))
+        timer.daemon = True
+    try:
+        # After an interrupt or an error, a slow or failing shutdown must not replace the
+        # message the user gets.
+        with contextlib.suppress(Exception) if hurry else contextlib.nullcontext():
+            if client is not None:
+                client.close(timeout=5)
+            if timer is not None:
+                timer.start()
+            if cluster is not None:
+                cluster.close(timeout=5)
+    finally:
+        if timer is not None:
+            timer.cancel()
+    # The levels stay raised after an interrupt: the client's event loop logs each released
+    # future (and each broken connection) after close() has returned, while the process
+    # exits. After a normal close they are restored.
+    if not hurry:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
+def _kill_children(pids: list[int]) -> None:
+    """SIGKILL the given processes, each only while it is still a child of this process."""
+    import signal
+
+    for pid in pids:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            continue  # gone already (or no /proc: then leave it to Dask)
+        ppid = next((line.split()[1] for line in status.splitlines()
+                     if line.startswith("PPid:")), None)
+        if ppid == str(os.getpid()):
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 #: Variables the embedded cluster's workers are started without (see LOCAL_CLUSTER_CONFIG).

@@ -46,6 +46,18 @@ the upper end of the paper's "0.1 % or less"), f/(2ζK₁₁) at its resonance w
 the σ range. Undamped, the locked peak is infinite, so a reference damping is needed to say
 what the absorber buys.
 
+The recommended reading
+-----------------------
+Both methods also say which number is the design answer (``x_max_recommended``,
+``reading_status``, ``recommended_reason``): the simulated peak, with the design's damping,
+when it is converged in dwell time (the peaks over the two halves of every record agree to
+:data:`PEAK_TOLERANCE` and the transient outlasts the decay of the blade mode's free motion,
+4/(2πζ₁) periods: never undamped), no record was cut short by the impact cap, and the σ grid
+resolves the peak (even and odd points agree to :data:`PEAK_GRID_TOLERANCE` and the step at
+the peak resolves a resonance ζ₁σ wide); otherwise nothing is recommended and the reason
+says what to do. The orbit method never recommends a number. :func:`peak_grid`
+builds a grid refined at the resonances.
+
 Bifurcation diagrams
 --------------------
 :func:`bifurcation_diagram` sweeps σ up and/or down (state carried), discards
@@ -63,20 +75,37 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_variable
+from ._labels import cf_attrs, cf_variable
 from .model import ParameterError, Parameters, check_range, check_sigma
 
 __all__ = [
     "LOCKED_DAMPING",
     "PEAK_METHODS",
+    "PEAK_GRID_TOLERANCE",
+    "PEAK_TOLERANCE",
+    "READING_STATUS",
     "bifurcation_diagram",
     "lyapunov_exponent",
+    "peak_grid",
     "peak_response",
 ]
 
 #: Reference damping ratio of the absorber-locked blade (0.1 %, the paper's Section 2 bound).
 LOCKED_DAMPING = 1e-3
 PEAK_METHODS = ("orbits", "simulation")
+#: Dwell-convergence tolerance of the simulated peak: the largest relative difference between
+#: the peaks over the first and the second half of the records (docs/theory.md, "Which number
+#: is the design answer").
+PEAK_TOLERANCE = 0.02
+#: Grid-convergence tolerance: the largest relative difference between the peaks over the
+#: even- and the odd-numbered σ points of the grid.
+PEAK_GRID_TOLERANCE = 0.05
+#: ``reading_status`` codes of :func:`peak_response` and their meanings.
+(READING_CONVERGED, READING_NOT_CONVERGED, READING_CUT_SHORT, READING_NO_SIMULATION,
+ READING_GRID_COARSE) = 0, 1, 2, 3, 4
+READING_STATUS = {READING_CONVERGED: "converged", READING_NOT_CONVERGED: "not_converged",
+                  READING_CUT_SHORT: "record_cut_short", READING_NO_SIMULATION: "no_simulation",
+                  READING_GRID_COARSE: "grid_too_coarse"}
 DIRECTIONS = ("up", "down", "both")
 
 # σ points per orbit task: large enough that the per-task cost of a distributed executor is
@@ -210,8 +239,13 @@ def _initial_state(p: Parameters, sigma: float) -> np.ndarray:
     return np.zeros(4)
 
 
-def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stick_velocity):
-    """Discard a transient and record a window at one σ; returns the record and the peak."""
+def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stick_velocity,
+            split=False, impacts_per_period=100):
+    """Discard a transient and record a window at one σ; returns the record and the peak.
+
+    With ``split`` the peak is the triple (whole record, its first half, its second half):
+    the dwell-convergence test of :func:`peak_response` compares the two halves.
+    """
     from .simulate import simulate
 
     period = 2.0 * math.pi / (p.order * sigma)
@@ -225,21 +259,34 @@ def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stic
     else:
         # Windows counted in forcing periods; the impact cap only guards runaway chatter.
         w = simulate(p, sigma, state, t0=t0, t_end=t0 + period * transient,
-                     max_impacts=100 * transient + 10_000, stick_velocity=stick_velocity)
+                     max_impacts=impacts_per_period * transient + 10_000,
+                     stick_velocity=stick_velocity)
         r = simulate(p, sigma, w.final_state, t0=w.t_final,
-                     t_end=w.t_final + period * record, max_impacts=100 * record + 10_000,
+                     t_end=w.t_final + period * record,
+                     max_impacts=impacts_per_period * record + 10_000,
                      stick_velocity=stick_velocity)
     if r.t_final > r.t0:
         n = max(2, math.ceil((r.t_final - r.t0) / period * samples) + 1)
-        xs = r.trajectory(np.linspace(r.t0, r.t_final, n))[:, 0]
-        peak = float(np.max(np.abs(xs)))
+        ts = np.linspace(r.t0, r.t_final, n)
+        xs = np.abs(r.trajectory(ts)[:, 0])
     else:
         # A record that ended at its start (a run STAGNATED at once; its t_final can even
         # round to just below t0): only the state itself is known.
-        peak = abs(float(r.final_state[0]))
+        ts = np.array([r.t0])
+        xs = np.array([abs(float(r.final_state[0]))])
     if r.n_impacts:
-        peak = max(peak, float(np.max(np.abs(r.impact_position[:, 0]))))
-    return w, r, peak
+        ts = np.concatenate([ts, r.impact_time])
+        xs = np.concatenate([xs, np.abs(r.impact_position[:, 0])])
+    peak = float(np.max(xs))
+    if not split:
+        return w, r, peak
+    # Halves of the record as planned (t0 + record/2), so a record cut short by the
+    # impact cap shows as an empty or short second half rather than a shifted midpoint.
+    mid = r.t0 + 0.5 * (period * record if not by_impacts else r.t_final - r.t0)
+    first = xs[ts <= mid]
+    second = xs[ts >= mid]
+    return w, r, (peak, float(first.max()) if first.size else 0.0,
+                  float(second.max()) if second.size else 0.0)
 
 
 def _carry(p: Parameters, sigma_old: float, sigma_new: float, t: float) -> float:
@@ -249,26 +296,32 @@ def _carry(p: Parameters, sigma_old: float, sigma_new: float, t: float) -> float
 
 
 def _sim_sweep_task(p: Parameters, sig: np.ndarray, transient: int, record: int,
-                    samples: int, stick_velocity: float) -> dict:
+                    samples: int, stick_velocity: float, impacts_per_period: int = 100) -> dict:
     """One simulated sweep over ``sig`` in the given order (a worker task)."""
     state = _initial_state(p, float(sig[0]))
     t = 0.0
     peaks = np.empty(sig.size)
+    first = np.empty(sig.size)
+    second = np.empty(sig.size)
     impacts = np.zeros(sig.size, dtype=np.int64)
     sticks = np.zeros(sig.size, dtype=np.int8)
     ok = np.zeros(sig.size, dtype=np.int8)
+    cut = np.zeros(sig.size, dtype=bool)
     for i, s in enumerate(sig):
         s = float(s)
         if i:
             t = _carry(p, float(sig[i - 1]), s, t)
-        w, r, peaks[i] = _settle(p, s, state, t, transient, record, by_impacts=False,
-                                 samples=samples, stick_velocity=stick_velocity)
+        w, r, (peaks[i], first[i], second[i]) = _settle(
+            p, s, state, t, transient, record, by_impacts=False, samples=samples,
+            stick_velocity=stick_velocity, split=True, impacts_per_period=impacts_per_period)
         impacts[i] = w.n_impacts + r.n_impacts
         sticks[i] = r.sticking_intervals.shape[0] > 0
         # The worse of the two runs' Status codes (0 T_END, 1 MAX_IMPACTS, 2 MAX_STEPS, ...).
         ok[i] = max(int(w.status), int(r.status))
+        cut[i] = int(r.status) > 0
         state, t = r.final_state, r.t_final
-    return {"peak": peaks, "impacts": impacts, "sticks": sticks, "ok": ok}
+    return {"peak": peaks, "first": first, "second": second, "impacts": impacts,
+            "sticks": sticks, "ok": ok, "cut": cut}
 
 
 # ---------------------------------------------------------------------------------------
@@ -299,15 +352,222 @@ def _run_tasks(tasks: list[tuple[Callable, tuple]], executor, progress) -> list:
 def _case_coords(cases: list[Parameters]) -> dict:
     fields = ("mass_ratio", "restitution", "tuning", "alpha", "delta", "order")
     coords = {f: ("case", np.array([getattr(c, f) for c in cases]),
-                  {"long_name": f}) for f in fields}
-    coords["zeta1"] = ("case", np.array([c.damping[0] for c in cases]), {"long_name": "ζ₁"})
-    coords["zeta2"] = ("case", np.array([c.damping[1] for c in cases]), {"long_name": "ζ₂"})
+                  cf_attrs(f"{f} (dimensionless)")) for f in fields}
+    coords["zeta1"] = ("case", np.array([c.damping[0] for c in cases]), cf_attrs("modal damping ratio ζ₁"))
+    coords["zeta2"] = ("case", np.array([c.damping[1] for c in cases]), cf_attrs("modal damping ratio ζ₂"))
     return coords
+
+
+# ---------------------------------------------------------------------------------------
+# the recommended reading of a peak response
+# ---------------------------------------------------------------------------------------
+def _pct(v: float) -> str:
+    # Three digits, so a change just over the tolerance does not print as equal to it.
+    return f"{100.0 * v:.3g} %"
+
+
+def _reason(status: int, change: float, grid_change: float, p: Parameters, tol: float,
+            grid_tol: float, record: int, step: float, sigma_peak: float,
+            transient: int = 0) -> str:
+    """The sentence saying why a peak is (not) the design answer, and what to do."""
+    z1, z2 = p.damping
+    damped = z1 > 0.0
+    damp = f"ζ₁ = {z1:g}, ζ₂ = {z2:g}" if z1 > 0.0 or z2 > 0.0 else "undamped"
+    if status == READING_NO_SIMULATION:
+        return ("orbit readings only, not checked by a simulation (undamped, near the "
+                "locked-blade resonance they were 0.01-2.75x the simulated peak): run "
+                "method='simulation' with the design's damping for the design answer")
+    if status == READING_CONVERGED:
+        return (f"simulated ({damp}), converged: {transient} transient periods at each speed "
+                f"(at least {_settling_periods(z1):.0f} needed), the peaks over the two halves "
+                f"of each {record}-period record differ by {_pct(abs(change))} (tolerance "
+                f"{_pct(tol)}), over the even and odd σ points by {_pct(abs(grid_change))} "
+                f"(tolerance {_pct(grid_tol)})")
+    if status == READING_CUT_SHORT:
+        return (f"not converged ({damp}): a record hit the impact cap (chatter), so it is "
+                "incomplete and the peak a lower bound; raise impacts_per_period"
+                + ("" if damped else " and give the design its modal damping"))
+    if status == READING_GRID_COARSE:
+        need = _resolving_step(z1, sigma_peak, grid_tol)
+        width = (f", at most {need:.2g} resolves a resonance of half-width ζ₁σ = "
+                 f"{z1 * sigma_peak:.2g} to {_pct(grid_tol)}") if z1 else ""
+        return (f"not converged on the σ grid ({damp}): the peaks over the even and odd σ "
+                f"points differ by {_pct(abs(grid_change))} (tolerance {_pct(grid_tol)}), the "
+                f"step at the peak is {step:.2g}{width}; refine the grid near σ = "
+                f"{sigma_peak:.5g} (peak_grid; tunedimpact peak --cluster-points)"
+                + ("" if damped else "; undamped, the locked-blade resonance has no width to "
+                   "resolve: give the design its modal damping"))
+    what = "grew" if change > 0 else "fell"
+    halves = (f"the peak {what} by {_pct(abs(change))} from the first to the second half of "
+              f"each {record}-period record (tolerance {_pct(tol)})")
+    if not damped:
+        return (f"not converged in dwell time ({damp}; {halves}): with ζ₁ = 0 the blade's free "
+                "motion never decays, and near the locked-blade resonance the absorber sticks "
+                "and the peak grows or beats with dwell time, so no record length makes it "
+                "converge: give the design its modal damping (zeta1 > 0)")
+    need = _settling_periods(z1)
+    if transient < need:
+        return (f"not converged in dwell time ({damp}): {transient} transient periods at each "
+                f"speed are fewer than the {need:.0f} in which the blade mode's free motion "
+                f"decays to e⁻⁴ (4/(2πζ₁)); lengthen transient_periods to at least {need:.0f}")
+    return (f"not converged in dwell time ({damp}): {halves}; lengthen the dwell "
+            "(transient_periods and record_periods) or add damping")
+
+
+def _settling_periods(zeta):
+    """Forcing periods in which free motion of damping ratio ζ decays to e⁻⁴ (1.8 %):
+    the amplitude falls by e^(−2πζ) per period of the (near-resonant) response."""
+    return 4.0 / (2.0 * np.pi * zeta) if zeta > 0 else np.inf
+
+
+def _resolving_step(zeta, sigma, grid_tol):
+    """Largest σ step that samples a resonance of half-width w = ζσ within ``grid_tol``:
+    the peak of |H| ∝ (1 + (Δσ/w)²)^(-1/2) is missed by at most h/2, i.e. by a share
+    ≈ (h/2w)²/2, so h ≤ 2w√(2·grid_tol)."""
+    return 2.0 * zeta * sigma * np.sqrt(2.0 * grid_tol)
+
+
+def _recommend(peak, first, second, cut, cases, tol, grid_tol, record, sig,
+               shape=None, transient=0) -> dict:
+    """``x_max_recommended``, ``reading_status``, ``peak_change``, ``grid_change`` and
+    ``recommended_reason`` on (case, force).
+
+    ``peak``: (case, force, sweep, sigma) simulated peaks; ``first``/``second``: (case,
+    force) maxima over the halves of the records; ``cut``: a record of that sweep ended
+    early. ``peak=None`` (orbit method): no simulated reading, so nothing is recommended.
+    """
+    fdim = ("case", "force")
+    if peak is None:
+        status = np.full(shape, READING_NO_SIMULATION, dtype=np.int8)
+        change = np.full(shape, np.nan)
+        gchange = np.full(shape, np.nan)
+        value = np.full(shape, np.nan)
+        steps = sigma_peak = np.full(shape, np.nan)
+    else:
+        best = peak.max(axis=(2, 3))
+        # Each of the two interleaved sub-grids is a grid twice as coarse: if their peaks
+        # agree, the resonance is resolved by the full grid.
+        even = peak[..., ::2].max(axis=(2, 3))
+        odd = peak[..., 1::2].max(axis=(2, 3)) if sig.size > 1 else even
+        with np.errstate(invalid="ignore", divide="ignore"):
+            change = np.where(best > 0, (second - first) / best, 0.0)
+            gchange = np.where(best > 0, (even - odd) / best, 0.0)
+        k = np.argmax(peak.reshape(*best.shape, -1), axis=-1) % sig.size
+        sigma_peak = sig[k]
+        gaps = np.diff(sig) if sig.size > 1 else np.array([np.nan])
+        steps = np.maximum(gaps[np.minimum(k, gaps.size - 1)], gaps[np.maximum(k - 1, 0)])
+        # Both sub-grids can sit on the same flank of a resonance narrower than the step
+        # and agree: with damping, the step at the peak must also resolve a resonance of
+        # half-width ζ₁σ (measured: 41 σ at ζ₁ = 0.001 agree to 1 % but miss the peak by 22 %).
+        z1 = np.array([c.damping[0] for c in cases])[:, None]
+        wide = (z1 > 0) & (steps > _resolving_step(z1, sigma_peak, grid_tol))
+        # Dwell: the halves agree *and* the transient outlasts the free motion's decay; an
+        # undamped blade mode never decays (measured: e = 0.3, f = 0.02 undamped, halves
+        # agree to 0.4 % at 600 + 200 periods, yet 1200 + 400 give 87.8 against 48.6).
+        short = np.array([[transient < _settling_periods(c.damping[0])] for c in cases])
+        status = np.select(
+            [cut, (np.abs(change) > tol) | short, (np.abs(gchange) > grid_tol) | wide],
+            [READING_CUT_SHORT, READING_NOT_CONVERGED, READING_GRID_COARSE],
+            READING_CONVERGED).astype(np.int8)
+        value = np.where(status == READING_CONVERGED, best, np.nan)
+    reasons = np.array([[_reason(int(status[c, j]), float(change[c, j]), float(gchange[c, j]),
+                                 cases[c], tol, grid_tol, record, float(steps[c, j]),
+                                 float(sigma_peak[c, j]), transient)
+                         for j in range(status.shape[1])] for c in range(status.shape[0])],
+                       dtype=object)
+    if peak is not None and sig.size > 1:
+        # A peak on the first or last speed may be the flank of a larger one outside.
+        edge = (sigma_peak == sig[0]) | (sigma_peak == sig[-1])
+        for c, j in zip(*np.nonzero(edge), strict=True):
+            reasons[c, j] += (f"; note: the peak is at the end of the speed range (σ = "
+                              f"{sigma_peak[c, j]:.5g}), the response may be larger outside it")
+    flags = {"flag_values": np.array(sorted(READING_STATUS), dtype=np.int8),
+             "flag_meanings": " ".join(READING_STATUS[k] for k in sorted(READING_STATUS))}
+    return {
+        "x_max_recommended": cf_variable(
+            value, fdim, "recommended peak |x|: the simulated peak where converged in dwell "
+            "time and on the σ grid, NaN otherwise (see reading_status)", "psi0"),
+        "reading_status": (fdim, status, {"long_name": "status of the recommended reading",
+                                          "units": "1", **flags}),
+        "peak_change": cf_variable(change, fdim, "relative change of the simulated peak from "
+                                   "the first to the second half of the records"),
+        "grid_change": cf_variable(gchange, fdim, "relative difference of the simulated peaks "
+                                   "over the even and the odd σ points"),
+        "recommended_reason": (fdim, reasons, {"long_name": "why the recommended reading is "
+                                               "(not) the design answer"}),
+    }
 
 
 # ---------------------------------------------------------------------------------------
 # public verbs
 # ---------------------------------------------------------------------------------------
+def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: int = 41, *,
+              cluster_points: int = 65) -> np.ndarray:
+    """A σ grid for a simulated peak response: uniform, refined at the resonances.
+
+    The damped resonance of the absorber-locked blade, where the undamped peak of the
+    impacting system sits (the absorber sticks), is only ≈ ζ₁σ wide, far narrower than a
+    uniform grid of a few dozen points over a speed range. The grid is ``points`` uniform
+    speeds on [σ_min, σ_max] plus, around each resonance in the range (the locked-blade one
+    of :func:`~tunedimpact.linear.locked_resonance_speeds` and the coupled system's of
+    :func:`~tunedimpact.linear.resonance_speeds`), ``cluster_points`` speeds spaced w/4
+    over ±cluster_points/8·w (offset by w/8 so that no point sits exactly on σ_res; a
+    uniform point closer than w/8 to σ_res moves to σ_res + w/8), with
+    w = max(ζ₁, 0.001)·σ_res (clipped to the range).
+    :func:`peak_response` then tests whether the grid resolves the peak.
+
+    Parameters
+    ----------
+    params : Parameters
+        The system (its damping ζ₁ sets the cluster width).
+    sigma_min, sigma_max : float
+        Speed range, 0 < σ_min < σ_max.
+    points : int
+        Uniform points, ≥ 2.
+    cluster_points : int
+        Points per resonance cluster, ≥ 0 (0: uniform grid only).
+
+    Returns
+    -------
+    ndarray
+        Strictly increasing σ grid.
+
+    Examples
+    --------
+    >>> from tunedimpact import Parameters
+    >>> g = peak_grid(Parameters(damping=1e-3), 0.30, 0.40)
+    >>> g.size, bool(np.diff(g).min() < 1e-4)
+    (106, True)
+    """
+    from .linear import locked_resonance_speeds, resonance_speeds
+
+    if not isinstance(params, Parameters):
+        raise ParameterError("params", type(params).__name__, "a Parameters")
+    lo = check_range("sigma_min", sigma_min, 0.0, lo_open=True)
+    hi = check_range("sigma_max", sigma_max, 0.0, lo_open=True)
+    if not hi > lo:
+        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    n = _check_int("points", points, 2)
+    m = _check_int("cluster_points", cluster_points, 0)
+    uniform = np.linspace(lo, hi, n)
+    parts = [uniform]
+    res = np.concatenate([locked_resonance_speeds(params, lo, hi),
+                          resonance_speeds(params, lo, hi)])
+    for sr in res:
+        w = max(params.damping[0], LOCKED_DAMPING) * sr
+        # No point exactly on a resonance: undamped, the held absorber's flight would be
+        # resonant there (refused by the simulator). A uniform point that close (e.g. the
+        # middle of a range centred on it) moves w/8 up, onto the cluster's first point.
+        close = np.abs(uniform - sr) < w / 8
+        uniform[close] = sr + w / 8
+        if m:
+            parts.append(np.clip(sr + (np.arange(m) - (m - 1) / 2 + 0.5) * w / 4, lo, hi))
+    grid = np.unique(np.concatenate(parts))
+    # Drop near-duplicates (a cluster point on a uniform one) that would make a zero step.
+    keep = np.concatenate([[True], np.diff(grid) > 1e-9 * hi])
+    return grid[keep]
+
+
 def peak_response(
     params: Parameters | Sequence[Parameters],
     forces: Any,
@@ -321,15 +581,21 @@ def peak_response(
     record_periods: int = 200,
     samples_per_period: int = 64,
     stick_velocity: float | None = None,
+    tolerance: float = PEAK_TOLERANCE,
+    grid_tolerance: float = PEAK_GRID_TOLERANCE,
+    impacts_per_period: int = 100,
     progress: Callable[[int, int], Any] | None = None,
 ) -> xr.Dataset:
     """Peak blade amplitude x_max versus force amplitude f over a σ sweep (Fig. 11).
 
     Parameters
     ----------
-    params : Parameters or sequence of Parameters
-        The system (μ > 0; ``params.force`` is ignored). A sequence (e.g. the eleven Fig. 11
-        curves) adds a ``case`` dimension and runs all cases' tasks on one executor.
+    params : Parameters, Structure, or a sequence of them
+        The system (μ > 0; ``params.force`` is ignored). A structure must be the paper's
+        blade as built by :func:`tunedimpact.structures.paper_blade` (the peak read is its
+        blade angle x; :func:`tunedimpact.structures.paper_parameters`), and gives the
+        numbers of its parameters. A sequence (e.g. the eleven Fig. 11 curves) adds a
+        ``case`` dimension and runs all cases' tasks on one executor.
     forces : array_like
         Force levels f ≥ 0 (dimensionless, f = FL/(K_t ψ₀)), one-dimensional.
     sigma : array_like
@@ -358,6 +624,20 @@ def peak_response(
     stick_velocity : float, optional
         Chatter-to-sticking threshold of :func:`tunedimpact.simulate.simulate` (default
         its ``DEFAULT_STICK_VELOCITY``).
+    tolerance : float
+        Dwell-convergence tolerance of the recommended reading, in (0, 1) (default
+        :data:`PEAK_TOLERANCE` = 0.02): the simulated peak counts as converged when the
+        peaks over the first and the second half of the records differ by at most this
+        share of it.
+    grid_tolerance : float
+        Grid-convergence tolerance, in (0, 1) (default :data:`PEAK_GRID_TOLERANCE` = 0.05):
+        the peaks over the even- and the odd-numbered σ points (each a grid twice as
+        coarse) may differ by at most this share of the peak.
+    impacts_per_period : int
+        Impact cap of each simulated window per forcing period (≥ 1; plus 10⁴), a guard
+        against runaway chatter (``"simulation"``). A chattering absorber at e = 0.8 makes
+        ≈ 120 impacts per period; a window that reaches the cap ends early
+        (``run_status`` 1) and its record is then reported as cut short.
     progress : callable, optional
         ``progress(done_tasks, total_tasks)`` after each task.
 
@@ -371,8 +651,21 @@ def peak_response(
         ``"simulation"`` ``x_max_simulated``, ``sigma_simulated`` and, on ``sweep`` ×
         ``sigma``, ``x_settled`` (peak |x| of the settled motion at each σ), ``impacts``,
         ``sticking`` and ``run_status`` (a :class:`~tunedimpact.simulate.Status` code; > 0 means
-        a window ended early and its peak covers a shorter record). NaN where no candidate response exists. Amplitudes
-        in units of ψ₀ (x = θ/ψ₀).
+        a window ended early and its peak covers a shorter record), with
+        ``x_max_first_half`` and ``x_max_second_half`` (the same maxima over each half of
+        the records). NaN where no candidate response exists. Amplitudes in units of ψ₀
+        (x = θ/ψ₀).
+
+        Both methods carry the *recommended reading* on ``force`` (and ``case``):
+        ``x_max_recommended`` (the simulated peak where it is converged: in dwell time,
+        abs(second − first half) ≤ ``tolerance`` × x_max_simulated and ``transient_periods``
+        ≥ 4/(2πζ₁), so never undamped; no record cut short;
+        and on the grid, abs(even − odd points) ≤ ``grid_tolerance`` × x_max_simulated;
+        NaN otherwise), ``reading_status`` (0 converged, 1 not_converged, 2
+        record_cut_short, 3 no_simulation: the orbit method recommends no number, 4
+        grid_too_coarse), ``peak_change`` ((second − first half)/x_max_simulated),
+        ``grid_change`` ((even − odd)/x_max_simulated) and ``recommended_reason`` (a
+        sentence: why, and what to do — add damping, lengthen the dwell, refine the grid).
 
     Examples
     --------
@@ -384,9 +677,12 @@ def peak_response(
     True
     """
     from .simulate import DEFAULT_STICK_VELOCITY
+    from .structures import Structure, paper_parameters
 
-    several = not isinstance(params, Parameters)
-    cases = [_check_impacting(c) for c in (params if several else [params])]
+    # A paper_blade structure is analysed as the parameters it was built from.
+    several = not isinstance(params, Parameters | Structure)
+    cases = [_check_impacting(paper_parameters(c) if isinstance(c, Structure) else c)
+             for c in (params if several else [params])]
     if not cases:
         raise ParameterError("params", params, "a Parameters or a non-empty sequence of them")
     fs = _check_forces(forces)
@@ -399,6 +695,10 @@ def peak_response(
     samples = _check_int("samples_per_period", samples_per_period, 8)
     sv = DEFAULT_STICK_VELOCITY if stick_velocity is None else check_range(
         "stick_velocity", stick_velocity, 0.0)
+    tol = check_range("tolerance", tolerance, 0.0, 1.0, lo_open=True, hi_open=True)
+    ipp = _check_int("impacts_per_period", impacts_per_period, 1)
+    grid_tol = check_range("grid_tolerance", grid_tolerance, 0.0, 1.0, lo_open=True,
+                           hi_open=True)
     if method == "orbits":
         from .orbits import check_period
 
@@ -422,11 +722,13 @@ def peak_response(
         for c in cases:
             for f in fs:
                 pf = c.replace(force=float(f))
-                tasks.append((_sim_sweep_task, (pf, sig, tr, rec, samples, sv)))
-                tasks.append((_sim_sweep_task, (pf, sig[::-1].copy(), tr, rec, samples, sv)))
+                tasks.append((_sim_sweep_task, (pf, sig, tr, rec, samples, sv, ipp)))
+                tasks.append((_sim_sweep_task, (pf, sig[::-1].copy(), tr, rec, samples, sv,
+                                                ipp)))
         results = _run_tasks(tasks, executor, progress)
         for ci in range(len(cases)):
-            rows = {k: [] for k in ("peak", "impacts", "sticks", "ok")}
+            rows = {k: [] for k in ("peak", "first", "second", "impacts", "sticks", "ok",
+                                    "cut")}
             for fi in range(fs.size):
                 up = results[2 * (ci * fs.size + fi)]
                 dn = results[2 * (ci * fs.size + fi) + 1]
@@ -444,7 +746,7 @@ def peak_response(
         "sigma_locked": cf_variable(lks, fdim, "σ of the locked peak"),
     }
     coords: dict[str, Any] = {
-        "force": ("force", fs, {"long_name": "force amplitude f", "units": "1"}),
+        "force": ("force", fs, cf_attrs("force amplitude f", "1")),
         **_case_coords(cases),
     }
     if method == "orbits":
@@ -459,6 +761,8 @@ def peak_response(
                                           f"σ where x_max_{key} is reached")
         ds_vars["impact_fraction"] = cf_variable(np.stack(data["n_required"]) / sig.size, fdim,
                                          "share of the σ grid with f > f_cr (impacts required)")
+        ds_vars.update(_recommend(None, None, None, None, cases, tol, grid_tol, 0, sig,
+                                  shape=(len(cases), fs.size)))
     else:
         peak = np.stack(data["peak"])  # (C, F, 2, S)
         best = peak.max(axis=(2, 3))
@@ -476,19 +780,28 @@ def peak_response(
         ds_vars["run_status"] = cf_variable(np.stack(data["ok"]), sdims,
                                     "worst tunedimpact.simulate.Status code of the two runs "
                                     "(0 t_end, 1 max_impacts, 2 max_steps, 3 stagnated)")
-        coords["sigma"] = ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"})
+        halves = [np.stack(data[h]).max(axis=(2, 3)) for h in ("first", "second")]
+        ds_vars["x_max_first_half"] = cf_variable(
+            halves[0], fdim, "simulated peak |x| over the first half of each record", "psi0")
+        ds_vars["x_max_second_half"] = cf_variable(
+            halves[1], fdim, "simulated peak |x| over the second half of each record", "psi0")
+        cut = np.stack(data["cut"]).any(axis=(2, 3))
+        ds_vars.update(_recommend(peak, halves[0], halves[1], cut, cases, tol, grid_tol, rec,
+                                  sig, transient=tr))
+    if method != "orbits":
+        coords["sigma"] = ("sigma", sig, cf_attrs("rotor speed σ = Ω/ω₀", "omega0"))
         coords["sweep"] = ("sweep", np.array(["up", "down"]), {"long_name": "sweep direction"})
     attrs = {k: v for k, v in cases[0].to_attrs().items() if k != "force"}
     attrs.update(
         title="Peak blade response vs force amplitude", method=method,
         sigma_min=float(sig[0]), sigma_max=float(sig[-1]), sigma_points=int(sig.size),
-        locked_damping=zeta,
+        locked_damping=zeta, peak_tolerance=tol, peak_grid_tolerance=grid_tol,
     )
     if method == "orbits":
         attrs["period_n"] = int(n_per)
     else:
         attrs.update(transient_periods=tr, record_periods=rec,
-                     samples_per_period=samples, stick_velocity=sv)
+                     samples_per_period=samples, stick_velocity=sv, impacts_per_period=ipp)
     ds = xr.Dataset(ds_vars, coords=coords, attrs=attrs)
     return ds if several else ds.isel(case=0)
 
@@ -712,8 +1025,8 @@ def bifurcation_diagram(
     }
     coords = {
         "sweep": ("sweep", np.array(dirs), {"long_name": "sweep direction"}),
-        "sigma": ("sigma", sig, {"long_name": "rotor speed σ = Ω/ω₀"}),
-        "point": ("point", np.arange(rec), {"long_name": "Poincaré point index"}),
+        "sigma": ("sigma", sig, cf_attrs("rotor speed σ = Ω/ω₀", "omega0")),
+        "point": ("point", np.arange(rec), cf_attrs("Poincaré point index")),
     }
     attrs = dict(p.to_attrs())
     attrs.update(title="Simulated bifurcation diagram (impacts at y = +1)",
@@ -744,9 +1057,11 @@ def _peak_check(sweep: dict, options: dict) -> None:
         raise SpecError("options.method", options["method"], f"one of {PEAK_METHODS}")
     if not 0.0 <= options["locked_damping"] < 1.0:
         raise SpecError("options.locked_damping", options["locked_damping"], "in [0, 1)")
+    from .budget import MAX_PERIODS
+
     for key, lo in (("transient_periods", 1), ("record_periods", 1)):
-        if options[key] < lo:
-            raise SpecError(f"options.{key}", options[key], f"an integer >= {lo}")
+        if not lo <= options[key] <= MAX_PERIODS:
+            raise SpecError(f"options.{key}", options[key], f"an integer in [{lo}, {MAX_PERIODS}]")
 
 
 def _peak_outputs(sweep: dict, options: dict) -> dict:
@@ -754,7 +1069,7 @@ def _peak_outputs(sweep: dict, options: dict) -> dict:
     nf = len(sweep["force"])
 
     def a(ln: str) -> dict:
-        return {"long_name": ln, "units": "psi0"}
+        return cf_attrs(ln, "psi0")
 
     outs = {"x_max_locked": (("force",), (nf,), a("peak |x| with the absorber locked"))}
     if options["method"] == "orbits":
@@ -763,6 +1078,23 @@ def _peak_outputs(sweep: dict, options: dict) -> dict:
         outs["x_max_linear"] = (("force",), (nf,), a("peak |x| of the non-impacting response"))
     else:
         outs["x_max_simulated"] = (("force",), (nf,), a("simulated peak |x|"))
+        outs["peak_change"] = (("force",), (nf,), cf_attrs(
+            "relative change of the simulated peak from the first to the second half of the "
+            "records"))
+        outs["grid_change"] = (("force",), (nf,), cf_attrs(
+            "relative difference of the simulated peaks over the even and the odd σ points"))
+    outs["x_max_recommended"] = (("force",), (nf,), a(
+        "recommended peak |x|: the simulated peak where converged, NaN otherwise"))
+    outs["reading_status"] = (("force",), (nf,), {
+        "long_name": "status of the recommended reading", "units": "1",
+        "flag_values": sorted(READING_STATUS),
+        "flag_meanings": " ".join(READING_STATUS[k] for k in sorted(READING_STATUS)),
+        "comment": f"converged: the simulated peaks over the two halves of each record differ "
+                   f"by at most {PEAK_TOLERANCE:g} and over the even and odd σ points by at "
+                   f"most {PEAK_GRID_TOLERANCE:g} of the peak, the transient lasts at least "
+                   "4/(2πζ₁) periods (never undamped), no record cut short; the "
+                   "orbit method recommends no number (docs/theory.md, 'Which number is the "
+                   "design answer')"})
     return outs
 
 
@@ -784,10 +1116,14 @@ def _bif_check(sweep: dict, options: dict) -> None:
     _study_sweep_sigma(sweep)
     if options["direction"] not in DIRECTIONS:
         raise SpecError("options.direction", options["direction"], f"one of {DIRECTIONS}")
-    if options["transient_impacts"] < 0:
-        raise SpecError("options.transient_impacts", options["transient_impacts"], ">= 0")
-    if options["record_impacts"] < 3:
-        raise SpecError("options.record_impacts", options["record_impacts"], ">= 3")
+    from .budget import MAX_RECORD_IMPACTS, MAX_TRANSIENT_IMPACTS
+
+    if not 0 <= options["transient_impacts"] <= MAX_TRANSIENT_IMPACTS:
+        raise SpecError("options.transient_impacts", options["transient_impacts"],
+                        f"an integer in [0, {MAX_TRANSIENT_IMPACTS}]")
+    if not 3 <= options["record_impacts"] <= MAX_RECORD_IMPACTS:
+        raise SpecError("options.record_impacts", options["record_impacts"],
+                        f"an integer in [3, {MAX_RECORD_IMPACTS}]")
 
 
 def _bif_outputs(sweep: dict, options: dict) -> dict:
@@ -798,12 +1134,12 @@ def _bif_outputs(sweep: dict, options: dict) -> dict:
     per = (("sweep", "sigma"), (nd, ns))
     return {
         "x": (("sweep", "sigma", "point"), (nd, ns, nr),
-              {"long_name": "blade angle x at impacts at y = +1", "units": "psi0"}),
-        "n_points": (*per, {"long_name": "Poincaré points recorded"}),
-        "chatter": (*per, {"long_name": "chatter in the window (0/1)"}),
-        "sticking": (*per, {"long_name": "sticking in the window (0/1)"}),
-        "lyapunov": (*per, {"long_name": "largest Lyapunov exponent", "units": "1/T"}),
-        "x_spread": (*per, {"long_name": "max - min of the Poincaré x", "units": "psi0"}),
+              cf_attrs("blade angle x at impacts at y = +1", "psi0")),
+        "n_points": (*per, cf_attrs("Poincaré points recorded")),
+        "chatter": (*per, cf_attrs("chatter in the window (0/1)")),
+        "sticking": (*per, cf_attrs("sticking in the window (0/1)")),
+        "lyapunov": (*per, cf_attrs("largest Lyapunov exponent", "1/T")),
+        "x_spread": (*per, cf_attrs("max - min of the Poincaré x", "psi0")),
     }
 
 
@@ -822,15 +1158,15 @@ def _bif_coords(sweep: dict, options: dict) -> dict:
 def _orbit_outputs(sweep: dict, options: dict) -> dict:
     b = (("branch",), (2,))
     return {
-        "peak_x": (*b, {"long_name": "peak |x| over the cycle", "units": "psi0"}),
-        "x0": (*b, {"long_name": "x just after the impact at y = +1", "units": "psi0"}),
-        "phase": (*b, {"long_name": "forcing phase nστ₀ mod 2π", "units": "rad"}),
-        "peak_y": (*b, {"long_name": "peak |y| (> 1: penetrating)", "units": "psi0"}),
-        "physical": (*b, {"long_name": "non-penetrating and sign conditions (0/1)"}),
-        "stable": (*b, {"long_name": "Floquet-stable (0/1)"}),
-        "max_multiplier": (*b, {"long_name": "largest Floquet multiplier modulus"}),
-        "X_linear": ((), (), {"long_name": "non-impacting |X|", "units": "psi0"}),
-        "f_cr": ((), (), {"long_name": "impact threshold f_cr"}),
+        "peak_x": (*b, cf_attrs("peak |x| over the cycle", "psi0")),
+        "x0": (*b, cf_attrs("x just after the impact at y = +1", "psi0")),
+        "phase": (*b, cf_attrs("forcing phase nστ₀ mod 2π", "rad")),
+        "peak_y": (*b, cf_attrs("peak |y| (> 1: penetrating)", "psi0")),
+        "physical": (*b, cf_attrs("non-penetrating and sign conditions (0/1)")),
+        "stable": (*b, cf_attrs("Floquet-stable (0/1)")),
+        "max_multiplier": (*b, cf_attrs("largest Floquet multiplier modulus")),
+        "X_linear": ((), (), cf_attrs("non-impacting |X|", "psi0")),
+        "f_cr": ((), (), cf_attrs("impact threshold f_cr")),
     }
 
 

@@ -2,9 +2,10 @@
 
 A :class:`Design` holds the hardware numbers of a blade and its absorber, each given either as
 a float in SI units or as a string with a unit (``"6 in"``, ``"282 rad/s"``, ``"900 rpm"``);
-strings are converted to SI once, in the constructor, with a small strict unit table (no
-prefixes or unit algebra beyond the entries listed in :data:`UNITS`). The dimensionless groups
-are those of Section 2:
+strings are converted to SI once, in the constructor, by `pint` (one application registry,
+:func:`unit_registry`; any unit of the right dimension, with prefixes and unit algebra, is
+accepted, and anything else is refused in one line naming the field). The dimensionless
+groups are those of Section 2:
 
     γ = d/L,  δ = R/L,  α = (pivot distance)/L,  μ = m/M,  ω₀ = √(K_t/M)/L,
     σ = Ω/ω₀,  f = F L/(K_t ψ₀),  ñ = √((α+δ)/γ)  (Eq. 8).
@@ -17,6 +18,7 @@ dimensionless ``[parameters]`` table, plus an optional ``[operating]`` table (se
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import tomllib
@@ -28,6 +30,7 @@ import numpy as np
 from .model import IMPACT_LAWS, ParameterError, Parameters, check_range
 
 __all__ = [
+    "DIMENSIONS",
     "UNITS",
     "Design",
     "DesignError",
@@ -36,9 +39,12 @@ __all__ = [
     "dimensionless_force",
     "load_design",
     "parse_quantity",
+    "physical_angle",
     "physical_force",
     "sigma_from_speed",
     "speed_from_sigma",
+    "tip_displacement",
+    "unit_registry",
 ]
 
 
@@ -54,44 +60,42 @@ class DesignError(ParameterError):
         ValueError.__init__(self, f"{field}: {message}")
 
 
-_INCH = 0.0254
-_LB = 0.45359237
-_LBF = 4.4482216152605
-
-#: The unit table: dimension → {unit symbol: factor to SI}. SI units are m, kg, rad, rad/s,
-#: N and N*m/rad. "Hz" as an angular speed means revolutions (cycles) per second.
-UNITS: dict[str, dict[str, float]] = {
-    "length": {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": _INCH, "ft": 12 * _INCH},
-    "mass": {"kg": 1.0, "g": 1e-3, "lb": _LB},
-    "angle": {"rad": 1.0, "deg": math.pi / 180.0},
-    "angular_speed": {"rad/s": 1.0, "rpm": 2.0 * math.pi / 60.0, "Hz": 2.0 * math.pi},
-    "force": {"N": 1.0, "lbf": _LBF},
-    "torsional_stiffness": {"N*m/rad": 1.0, "lbf*in/rad": _LBF * _INCH},
+#: Design quantity dimensions: name → (SI unit the value is stored in, a few units named in
+#: error messages). Any unit of the right dimension that pint knows is accepted, with SI
+#: prefixes and unit algebra ("kN", "N*m/rad", "lbf in / rad", "mm").
+DIMENSIONS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "length": ("m", ("m", "mm", "cm", "in", "ft")),
+    "mass": ("kg", ("kg", "g", "lb")),
+    "angle": ("rad", ("rad", "deg")),
+    "angular_speed": ("rad/s", ("rad/s", "rpm", "Hz")),
+    "force": ("N", ("N", "lbf")),
+    "moment": ("N*m", ("N*m", "lbf*in")),
+    "torsional_stiffness": ("N*m/rad", ("N*m/rad", "lbf*in/rad")),
 }
+#: Units named in messages for each dimension (examples; pint accepts many more).
+UNITS: dict[str, tuple[str, ...]] = {dim: names for dim, (_si, names) in DIMENSIONS.items()}
+# Power of the radian in each dimension's SI unit. pint treats the radian as dimensionless,
+# so this is what tells an angle from a plain ratio ("5 %" is no angle), and a rate in
+# revolutions (rpm, 1 rev/s = 2π rad/s) from a plain frequency (Hz, read as cycles per second).
+_RADIAN_POWER = {"angle": 1, "angular_speed": 1, "torsional_stiffness": -1}
 
-_SI_UNIT = {dim: next(iter(table)) for dim, table in UNITS.items()}
 _QUANTITY = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(\S.*?)?\s*$")
 
 
-def _unit_key(unit: str) -> str:
-    # Accept the spellings "N m/rad", "N·m/rad" and "N*m/rad" for the same entry.
-    return re.sub(r"\s*[·*]\s*|\s+", "*", unit.strip())
+@functools.cache
+def unit_registry():
+    """The application's one :class:`pint.UnitRegistry`, created on first use.
 
+    Every conversion in tunedimpact goes through it (pint's import and registry build take
+    about half a second, so it is not made at import time).
 
-def _lookup(dimension: str, unit: str, field: str, text: Any) -> float:
-    table = UNITS[dimension]
-    key = _unit_key(unit)
-    for name, factor in table.items():
-        if _unit_key(name) == key:
-            return factor
-    other = [d for d, t in UNITS.items() if any(_unit_key(u) == key for u in t)]
-    hint = f" ('{unit}' is a unit of {other[0].replace('_', ' ')})" if other else ""
-    raise DesignError(
-        field,
-        f"{text!r} has an unknown unit: expected {_what(dimension)} in one of "
-        f"{', '.join(table)}{hint}",
-        text,
-    )
+    Returns
+    -------
+    pint.UnitRegistry
+    """
+    import pint
+
+    return pint.UnitRegistry()
 
 
 def _what(dimension: str) -> str:
@@ -99,24 +103,84 @@ def _what(dimension: str) -> str:
     return ("an " if name[0] in "aeiou" else "a ") + name
 
 
+def _si_factor(dimension: str, unit: str, field: str, text: Any) -> float:
+    """Factor from ``unit`` to the SI unit of ``dimension`` (``DesignError`` if it is none)."""
+    cached = _FACTORS.get((dimension, unit))
+    if cached is not None:
+        return cached
+    import pint
+
+    ureg = unit_registry()
+    si, names = DIMENSIONS[dimension]
+    examples = ", ".join(names)
+    try:
+        parsed = ureg.parse_units(unit.replace("·", "*"))
+    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError,
+            TypeError, ValueError, SyntaxError, AssertionError):
+        raise DesignError(
+            field, f"{text!r} has an unknown unit: expected {_what(dimension)} such as {examples}",
+            text,
+        ) from None
+    q = ureg.Quantity(1.0, parsed)
+    radians = q.to_root_units().units._units.get("radian", 0)
+    want = _RADIAN_POWER.get(dimension, 0)
+    try:
+        factor = float(q.to(si).magnitude)
+    except pint.errors.DimensionalityError:
+        factor = math.nan
+    # A plain frequency for a speed, or "N m" for a stiffness, counts one cycle as 2π rad
+    # (speed) or is taken per radian (stiffness); an angle must be an angle.
+    if dimension == "angular_speed" and radians == 0 and math.isfinite(factor):
+        factor *= 2.0 * math.pi
+    elif radians not in (want, 0) or (dimension == "angle" and radians != 1):
+        factor = math.nan
+    if not math.isfinite(factor):
+        other = [d for d in DIMENSIONS if d != dimension and _fits(q, d)]
+        hint = (f"'{unit}' is a unit of {other[0].replace('_', ' ')}" if other
+                else f"'{unit}' has dimension {q.dimensionality}")
+        raise DesignError(
+            field, f"{text!r} is not {_what(dimension)} ({hint}); expected one such as {examples}",
+            text,
+        )
+    _FACTORS[(dimension, unit)] = factor
+    return factor
+
+
+# Parsed unit factors: a study builds a Design per grid point, and pint's parser costs ~0.1 ms.
+_FACTORS: dict[tuple[str, str], float] = {}
+
+
+def _fits(q, dimension: str) -> bool:
+    """Whether a pint quantity has the dimension ``dimension`` (for error hints)."""
+    try:
+        q.to(DIMENSIONS[dimension][0])
+    except Exception:
+        return False
+    radians = q.to_root_units().units._units.get("radian", 0)
+    return radians == _RADIAN_POWER.get(dimension, 0) or (
+        dimension != "angle" and radians == 0)
+
+
 def parse_quantity(value: Any, dimension: str, field: str = "quantity") -> float:
-    """Convert a quantity with a unit to SI.
+    """Convert a quantity with a unit to SI (through :func:`unit_registry`).
 
     Parameters
     ----------
     value : str or float
-        ``"<number> <unit>"`` (e.g. ``"0.968 in"``, ``"900 rpm"``, ``"1.2 N*m/rad"``) or a
-        plain real number, taken to be in SI units already.
+        ``"<number> <unit>"`` (e.g. ``"0.968 in"``, ``"900 rpm"``, ``"1.2 N*m/rad"``,
+        ``"0.5 kN"``) or a plain real number, taken to be in SI units already. Any unit of
+        the dimension that pint knows is accepted; a plain frequency (``"15 Hz"``) given for
+        an angular speed counts cycles (revolutions) per second.
     dimension : str
-        One of the keys of :data:`UNITS`: ``"length"``, ``"mass"``, ``"angle"``,
-        ``"angular_speed"``, ``"force"``, ``"torsional_stiffness"``.
+        One of the keys of :data:`DIMENSIONS`: ``"length"``, ``"mass"``, ``"angle"``,
+        ``"angular_speed"``, ``"force"``, ``"moment"``, ``"torsional_stiffness"``.
     field : str
         Name used in error messages.
 
     Returns
     -------
     float
-        The value in SI units (m, kg, rad, rad/s, N, N·m/rad).
+        The value in SI units (m, kg, rad, rad/s, N, N·m, N·m/rad).
 
     Raises
     ------
@@ -130,19 +194,20 @@ def parse_quantity(value: Any, dimension: str, field: str = "quantity") -> float
     >>> round(parse_quantity("6 in", "length"), 12)
     0.1524
     """
-    if dimension not in UNITS:
-        raise ParameterError("dimension", dimension, f"one of {', '.join(UNITS)}")
+    if dimension not in DIMENSIONS:
+        raise ParameterError("dimension", dimension, f"one of {', '.join(DIMENSIONS)}")
     if isinstance(value, str):
+        # The number is read here, not by pint, so that "in" alone or "2**9 m" is refused.
         m = _QUANTITY.match(value)
         if m is None or m.group(2) is None:
             raise DesignError(
                 field,
                 f"{value!r} is not '<number> <unit>': expected {_what(dimension)} as a number "
-                f"with a unit, one of {', '.join(UNITS[dimension])}",
+                f"with a unit such as {', '.join(UNITS[dimension])}",
                 value,
             )
         number, unit = m.group(1), m.group(2)
-        si = float(number) * _lookup(dimension, unit, field, value)
+        si = float(number) * _si_factor(dimension, unit, field, value)
     else:
         si = check_range(field, value)
     if not math.isfinite(si):
@@ -156,11 +221,11 @@ def convert_from_si(value: Any, unit: str, dimension: str) -> Any:
     Parameters
     ----------
     value : float or array_like
-        Value(s) in SI units (m, kg, rad, rad/s, N, N·m/rad).
+        Value(s) in SI units (m, kg, rad, rad/s, N, N·m, N·m/rad).
     unit : str
-        Target unit, an entry of ``UNITS[dimension]``.
+        Target unit: any unit of ``dimension`` (e.g. ``"in"``, ``"rpm"``, ``"deg"``).
     dimension : str
-        A key of :data:`UNITS`.
+        A key of :data:`DIMENSIONS`.
 
     Returns
     -------
@@ -171,9 +236,9 @@ def convert_from_si(value: Any, unit: str, dimension: str) -> Any:
     >>> round(convert_from_si(0.0254, "in", "length"), 12)
     1.0
     """
-    if dimension not in UNITS:
-        raise ParameterError("dimension", dimension, f"one of {', '.join(UNITS)}")
-    factor = _lookup(dimension, unit, "unit", unit)
+    if dimension not in DIMENSIONS:
+        raise ParameterError("dimension", dimension, f"one of {', '.join(DIMENSIONS)}")
+    factor = _si_factor(dimension, unit, "unit", unit)
     return np.asarray(value, dtype=float) / factor if np.ndim(value) else float(value) / factor
 
 
@@ -196,7 +261,7 @@ _DIMENSION = {
 DESIGN_DIMENSIONS = _DIMENSION
 #: SI unit in which each dimension is stored.
 SI_UNITS = {"length": "m", "mass": "kg", "angle": "rad", "angular_speed": "rad/s",
-            "force": "N", "torsional_stiffness": "N m/rad"}
+            "force": "N", "moment": "N m", "torsional_stiffness": "N m/rad"}
 _PLACEMENTS = ("tip",)
 
 
@@ -243,7 +308,8 @@ class Design:
     rattle_angle : float or str, optional
         ψ₀ > 0 [rad], the absorber's rattle-space half angle (stops at |ψ| = ψ₀).
     force_amplitude : float or str, optional
-        F₀ ≥ 0 [N] at the blade tip.
+        F₀ ≥ 0 [N] at the blade tip, or its moment about the pivot F₀L [N·m] (``"0.02 N*m"``;
+        divided by L on reading).
     force : float, optional
         f ≥ 0, dimensionless.
     order : float or str
@@ -287,8 +353,10 @@ class Design:
             set_(self, "damping", tuple(self.damping))
         for name, dim in _DIMENSION.items():
             v = getattr(self, name)
-            if v is not None:
+            if v is not None and name != "force_amplitude":
                 set_(self, name, parse_quantity(v, dim, name))
+        if self.force_amplitude is not None:
+            set_(self, "force_amplitude", _tip_force(self.force_amplitude, self.blade_length))
         pos = {
             "blade_length": (0.0, True),
             "path_radius": (0.0, True),
@@ -471,6 +539,25 @@ class Design:
         )
 
 
+def _tip_force(value: Any, blade_length: float, field: str = "force_amplitude") -> float:
+    """F₀ [N] at the tip from a force (``"0.14 N"``) or a moment about the pivot
+    (``"0.0213 N*m"`` = F₀ L, the quantity f = F₀L/(K_t ψ₀) scales)."""
+    if isinstance(value, str):
+        try:
+            return parse_quantity(value, "force", field)
+        except DesignError as exc:
+            try:
+                return parse_quantity(value, "moment", field) / blade_length
+            except DesignError:
+                if "unknown unit" in str(exc) or "<number> <unit>" in str(exc):
+                    raise exc from None
+                raise DesignError(
+                    field, f"{value!r} is neither a force nor a moment about the pivot; "
+                    "expected a force such as N, lbf or a moment F₀L such as N*m, lbf*in",
+                    value) from None
+    return parse_quantity(value, "force", field)
+
+
 def _speed_si(speed: Any, field: str = "speed") -> np.ndarray | float:
     if isinstance(speed, str):
         return parse_quantity(speed, "angular_speed", field)
@@ -540,7 +627,8 @@ def dimensionless_force(force: Any, design: Design) -> float:
     Parameters
     ----------
     force : str or float
-        F ≥ 0: ``"3 N"``, ``"0.1 lbf"``, or a number in newtons.
+        F ≥ 0: ``"3 N"``, ``"0.1 lbf"``, a moment about the pivot F L (``"0.02 N*m"``), or
+        a number in newtons.
     design : Design
         Needs ``rattle_angle`` ψ₀ and K_t (given, or from ``modal_mass`` and ω₀).
 
@@ -549,7 +637,7 @@ def dimensionless_force(force: Any, design: Design) -> float:
     float
         Dimensionless force amplitude f ≥ 0.
     """
-    f_si = parse_quantity(force, "force", "force_amplitude")
+    f_si = _tip_force(force, design.blade_length)
     check_range("force_amplitude", f_si, 0.0)
     kt, psi0 = design.stiffness, design.rattle_angle
     if kt is None or psi0 is None:
@@ -567,18 +655,68 @@ def physical_force(f: float, design: Design, unit: str = "N") -> float:
     design : Design
         Needs ``rattle_angle`` ψ₀ and K_t (given, or from ``modal_mass`` and ω₀).
     unit : str
-        ``"N"`` or ``"lbf"``.
+        A force unit (``"N"``, ``"lbf"``) for the tip force, or a moment unit (``"N*m"``)
+        for its moment F L about the pivot.
 
     Returns
     -------
     float
-        Tip force amplitude in ``unit``.
+        Tip force amplitude (or moment) in ``unit``.
     """
     fv = check_range("force", f, 0.0)
     kt, psi0 = design.stiffness, design.rattle_angle
     if kt is None or psi0 is None:
         raise DesignError("design", "force conversion needs rattle_angle and K_t (or modal_mass)")
-    return convert_from_si(fv * kt * psi0 / design.blade_length, unit, "force")
+    force_si = fv * kt * psi0 / design.blade_length
+    try:
+        return convert_from_si(force_si, unit, "force")
+    except DesignError:  # a moment unit: F L about the pivot
+        return convert_from_si(force_si * design.blade_length, unit, "moment")
+
+
+def _rattle(design: Design, what: str) -> float:
+    if design.rattle_angle is None:
+        raise DesignError("rattle_angle", f"missing: needed to express {what} in units")
+    return design.rattle_angle
+
+
+def physical_angle(z: Any, design: Design, unit: str = "deg") -> Any:
+    """Blade angle θ = x ψ₀ or absorber angle ψ = y ψ₀ from the scaled coordinate.
+
+    Parameters
+    ----------
+    z : float or array_like
+        x or y in units of the rattle angle ψ₀ (what the dimensionless results give).
+    design : Design
+        Needs ``rattle_angle`` ψ₀.
+    unit : str
+        An angle unit (``"deg"``, ``"rad"``, ``"arcmin"``).
+
+    Returns
+    -------
+    float or ndarray
+    """
+    return convert_from_si(np.asarray(z, dtype=float) * _rattle(design, "angles"), unit, "angle")
+
+
+def tip_displacement(x: Any, design: Design, unit: str = "mm") -> Any:
+    """Blade tip displacement L θ = L ψ₀ x (arc length of the rigid blade's rotation).
+
+    Parameters
+    ----------
+    x : float or array_like
+        Blade coordinate x = θ/ψ₀.
+    design : Design
+        Supplies L and ψ₀.
+    unit : str
+        A length unit (``"mm"``, ``"in"``).
+
+    Returns
+    -------
+    float or ndarray
+    """
+    rad = np.asarray(x, dtype=float) * _rattle(design, "a tip displacement")
+    return convert_from_si(rad * design.blade_length, unit, "length")
 
 
 # -- TOML design files ----------------------------------------------------------------------
@@ -591,8 +729,11 @@ class DesignFile:
     parameters : Parameters
     design : Design or None
         The physical design (None for a ``[parameters]`` file).
-    sigma : tuple of float
-        Operating speeds as σ (from ``[operating] speeds`` or ``sigma``); may be empty.
+    sigmas : tuple of float
+        All operating speeds as σ (from ``[operating] speeds`` or ``sigma``); may be empty.
+    sigma : float
+        The operating speed as a number when the file gives exactly one (property; with
+        none or several it raises :class:`DesignError` and ``sigmas`` holds them).
     sigma_range : (float, float) or None
         Resonance search range as σ (``[operating] speed_range`` or ``sigma_range``).
     path : Path or None
@@ -600,9 +741,20 @@ class DesignFile:
 
     parameters: Parameters
     design: Design | None = None
-    sigma: tuple[float, ...] = ()
+    sigmas: tuple[float, ...] = ()
     sigma_range: tuple[float, float] | None = None
     path: Path | None = None
+
+    @property
+    def sigma(self) -> float:
+        """The single operating speed σ = Ω/ω₀ (dimensionless, > 0); see ``sigmas``."""
+        if len(self.sigmas) != 1:
+            raise DesignError(
+                "operating.speeds",
+                f"{len(self.sigmas)} operating speeds in {self.path or 'the design'}: "
+                "DesignFile.sigma needs exactly one; use DesignFile.sigmas for all",
+            )
+        return self.sigmas[0]
 
 
 _DESIGN_KEYS = {f.name for f in dataclasses.fields(Design)}

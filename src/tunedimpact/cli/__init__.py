@@ -17,6 +17,7 @@ from . import bifurcation as _bifurcation
 from . import figure as _figure
 from . import linear as _linear
 from . import orbits as _orbits
+from . import peak as _peak
 from . import reproduce as _reproduce
 from . import simulate as _simulate
 from . import study as _study
@@ -29,6 +30,8 @@ def _user_path(name) -> str:
     text = str(name)
     text = re.sub(r"\.[A-Za-z0-9_]{6,10}\.tmp$", "", text)  # tempfile.mkstemp(prefix=...)
     text = re.sub(r"\.[A-Za-z0-9_]{8}\.(png|pdf|svg)$", "", text)
+    # outputs.atomic_path: ".NAME.XXXXXXXX.tmp.SUFFIX" beside NAME
+    text = re.sub(r"(^|/)\.([^/]+)\.[A-Za-z0-9_]{6,10}\.tmp(\.[A-Za-z0-9]+)?$", r"\1\2", text)
     return re.sub(r"\.creating$", "", text)
 
 
@@ -52,8 +55,41 @@ def _bad_option(exc, argv: list[str]) -> str:
     return f"{name}{shown} is not valid: must be {want}" + (f" ({helptext})" if helptext else "")
 
 
+def _invoke(args: list[str]):
+    """Run the Typer app on ``args`` and let a KeyboardInterrupt through.
+
+    (Typer's own entry point turns a KeyboardInterrupt into a silent return of 130, which
+    would lose the interrupt's message and make the process exit 0.)
+    """
+    import typer.main
+    from typer.exceptions import Exit
+
+    command = typer.main.get_command(app)
+    try:
+        with command.make_context("tunedimpact", list(args)) as ctx:
+            return command.invoke(ctx)
+    except Exit as exc:  # --help, --version: exit code 0 unless told otherwise
+        if exc.exit_code:
+            raise SystemExit(exc.exit_code) from None
+        return None
+
+
+def _interrupt_line(exc: BaseException) -> str:
+    from ..outputs import MANIFEST, saved
+
+    detail = getattr(exc, "detail", "")
+    if not detail:
+        files = [str(p) for p in saved() if p.name != MANIFEST]
+        detail = f"saved {', '.join(files)}" if files else "nothing saved"
+    return f"interrupted: {detail}"
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script.
+
+    Errors in the user's input print one line and exit with code 2. SIGINT (Ctrl-C) and
+    SIGTERM end any command with one line saying what was saved and exit code 130 / 143
+    (see :class:`tunedimpact.outputs.Interrupted`).
 
     Parameters
     ----------
@@ -61,28 +97,43 @@ def main(argv: list[str] | None = None) -> None:
         Arguments (default: ``sys.argv[1:]``).
     """
     from ..model import ParameterError
+    from ..outputs import install_signal_handlers, saved
 
     args = list(sys.argv[1:] if argv is None else argv)
+    saved(reset=True)
+    restore = install_signal_handlers()
     try:
-        app(args=args, standalone_mode=False)
+        _main(args, ParameterError)
+    except KeyboardInterrupt as exc:  # outputs.Interrupted (SIGINT/SIGTERM) or a plain one
+        import signal
+
+        for s in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut this line
+            signal.signal(s, signal.SIG_IGN)
+        print(_interrupt_line(exc), file=sys.stderr)
+        raise SystemExit(getattr(exc, "code", 130)) from None
+    finally:
+        restore()
+
+
+def _main(args: list[str], ParameterError) -> None:  # noqa: N803 - the class, imported late
+    try:
+        _invoke(args)
     except (ParameterError, UserError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     except FileNotFoundError as exc:
-        print(f"error: no such file or directory: {_user_path(exc.filename)}", file=sys.stderr)
+        what = _user_path(exc.filename) if exc.filename else (exc.strerror or str(exc))
+        print(f"error: no such file or directory: {what}", file=sys.stderr)
         raise SystemExit(2) from None
     except OSError as exc:  # unwritable --out, a file where a folder is needed, no scheduler
         where = f": {_user_path(exc.filename)}" if getattr(exc, "filename", None) else ""
         print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
         raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        raise SystemExit(130) from None
     except SystemExit:
         raise
     except Exception as exc:  # Typer's (vendored) click usage errors arrive here
         if type(exc).__name__ == "Abort":
-            raise SystemExit(130) from None
+            raise KeyboardInterrupt from None
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             if type(exc).__name__ == "BadParameter" and getattr(exc, "param", None) is not None:
                 message = _bad_option(exc, args)

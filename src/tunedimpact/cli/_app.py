@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import typer
 
 
@@ -23,6 +25,20 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from ._common import package_version
+
+        typer.echo(f"tunedimpact {package_version()}")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", help="Print the tunedimpact version and exit.",
+                     callback=_print_version, is_eager=True),
+    ] = False,
+) -> None:
     """Design and evaluate tuned impact absorbers for rotating flexible structures."""

@@ -53,6 +53,8 @@ __all__ = [
     "with_parameter_options",
     "make_console",
     "lazy_progress",
+    "print_json",
+    "package_version",
 ]
 
 _PANEL = "Parameters (override the design file)"
@@ -139,7 +141,8 @@ _PARAMETER_OPTIONS: dict[str, Any] = {
 
 def make_console(*, stderr: bool = False):
     """A Rich console; when the output is not a terminal (a pipe, a log file) it is 160
-    columns wide, since Rich's 80-column fallback truncates the result tables.
+    columns wide, since Rich's 80-column fallback truncates the result tables, unless
+    ``COLUMNS`` is set (then that width, as for a terminal).
 
     Parameters
     ----------
@@ -150,13 +153,56 @@ def make_console(*, stderr: bool = False):
     -------
     rich.console.Console
     """
+    import os
     import sys
 
     from rich.console import Console
 
     stream = sys.stderr if stderr else sys.stdout
     tty = hasattr(stream, "isatty") and stream.isatty()
-    return Console(stderr=stderr, width=None if tty else 160)
+    cols = os.environ.get("COLUMNS", "")
+    width = None if tty else int(cols) if cols.isdigit() and int(cols) > 0 else 160
+    return Console(stderr=stderr, width=width)
+
+
+def print_table(console, table) -> None:
+    """Print a Rich table, or its rows as ``name=value`` records when it would not fit.
+
+    A wide table squeezed into a narrow terminal folds or elides its numbers; below its
+    natural width each row is printed instead as ``column=value`` pairs, wrapped between
+    pairs (a value with spaces, e.g. a note, may wrap between its words).
+
+    Parameters
+    ----------
+    console : rich.console.Console
+    table : rich.table.Table
+    """
+    from rich.measure import Measurement
+
+    width = console.width
+    natural = Measurement.get(console, console.options.update_width(10_000), table).maximum
+    if natural <= width:
+        console.print(table)
+        return
+    if table.title:
+        console.print(str(table.title), markup=False, highlight=False)
+    names = [str(c.header).replace(" ", "") for c in table.columns]
+    cells = [[str(v) for v in c.cells] for c in table.columns]
+    for i in range(table.row_count):
+        words: list[str] = []
+        for j, name in enumerate(names):
+            pair = f"{name}={cells[j][i]}"
+            # A pair longer than the line may break inside its value, between words.
+            words.extend([pair] if len(pair) < width - 4 else pair.split(" "))
+        line = "•"
+        for w in words:
+            if len(line) + 1 + len(w) > width and line.strip("• "):
+                console.print(line, soft_wrap=True, markup=False, highlight=False)
+                line = " "
+            line = f"{line} {w}"
+        console.print(line, soft_wrap=True, markup=False, highlight=False)
+    if table.caption:
+        console.print(str(table.caption), markup=False, highlight=False)
 
 
 class lazy_progress:  # noqa: N801 - used like a function in `with`
@@ -200,7 +246,23 @@ class lazy_progress:  # noqa: N801 - used like a function in `with`
 
     def __exit__(self, *exc) -> None:
         if self._started:
-            self._bar.stop()
+            if exc[0] is None:
+                self._bar.stop()
+                return
+            # An error or interrupt: its one line replaces the bar (which, off a terminal,
+            # would still leave a line of its own behind).
+            console = self._bar.console
+            self._bar.live.transient = True
+            if not console.is_terminal:
+                import io
+
+                kept, console.file = console.file, io.StringIO()
+                try:
+                    self._bar.stop()
+                finally:
+                    console.file = kept
+            else:
+                self._bar.stop()
 
 
 def with_parameter_options(command):
@@ -355,3 +417,77 @@ def _is_float(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+#: Version of the ``--json`` layout (bumped when a key changes meaning or is removed).
+JSON_SCHEMA = 1
+
+
+def print_json(command: str, result: dict[str, Any], files: list | tuple = ()) -> None:
+    """Print a command's result as one JSON document on stdout (the ``--json`` layout).
+
+    Every document has ``command``, ``schema`` (:data:`JSON_SCHEMA`), ``version`` (of
+    tunedimpact), ``status`` (``"ok"``: the command finished) and ``files`` (the paths it
+    wrote, in order); the command's own keys follow. Numbers that are not finite are
+    written as ``null``, as JSON has no NaN or infinity.
+
+    Parameters
+    ----------
+    command : str
+        Subcommand name.
+    result : dict
+        The command's own keys (they must not reuse the common ones).
+    files : sequence of path or None
+        Files written; ``None`` entries (an option not given) are left out.
+    """
+    import json
+
+    doc: dict[str, Any] = {
+        "command": command,
+        "schema": JSON_SCHEMA,
+        "version": package_version(),
+        "status": "ok",
+        "files": [str(f) for f in files if f is not None],
+    }
+    clash = set(doc) & set(result)
+    if clash:
+        raise TypeError(f"result keys clash with the common --json keys: {sorted(clash)}")
+    doc.update(result)
+    print(json.dumps(_json_safe(doc), indent=2, ensure_ascii=False))
+
+
+def _json_safe(obj: Any) -> Any:
+    """NaN/inf to None, NumPy scalars and arrays to Python numbers and lists."""
+    import math
+
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, np.bool_ | bool):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def package_version() -> str:
+    """The installed tunedimpact version (package metadata), ``"unknown"`` if not installed.
+
+    Returns
+    -------
+    str
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tunedimpact")
+    except PackageNotFoundError:
+        return "unknown"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Annotated, Any
 
@@ -15,6 +14,8 @@ from ._common import (
     SpeedOpt,
     inputs_from_cli,
     make_console,
+    print_json,
+    print_table,
     sigma_from_cli,
     with_parameter_options,
 )
@@ -43,7 +44,12 @@ def linear_command(
     Parameters come from --design (a TOML file) and/or the options; without either, the
     paper's reference set (μ = 0.024, α = 0.84, δ = 0.67, ñ = 3.007, n = 3) is used.
     """
-    from ..linear import critical_force, no_resonance_band, resonance_speeds
+    from ..linear import (
+        critical_force,
+        locked_resonance_speeds,
+        no_resonance_band,
+        resonance_speeds,
+    )
     from ..units import speed_from_sigma
 
     loaded = inputs_from_cli(**inputs)
@@ -57,12 +63,19 @@ def linear_command(
     if hi <= lo:
         raise UserError(f"--sigma-max = {hi:g} must be > --sigma-min = {lo:g}")
     res = resonance_speeds(p, lo, hi)
-    band = no_resonance_band(p)
-    sig = sigma_from_cli(speed, phys) if speed else list(loaded.sigma)
+    # The blade's own order-n resonance with the absorber locked: what the absorber removes,
+    # and what a rig's "expected resonance" usually means; shown beside the coupled ones.
+    locked = locked_resonance_speeds(p, lo, hi)
+    # Only bands a real absorber can have (γ ≤ 1): the equations also give one at ñ < 0.06,
+    # where the path radius would be hundreds of blade lengths (linear.no_resonance_band).
+    band = no_resonance_band(p, realisable=True)
+    sig = sigma_from_cli(speed, phys) if speed else list(loaded.sigmas)
     sig = [float(s) for s in sig]
+    # f_cr follows the parameters' damping (the rule of linear.critical_force); with damping
+    # the undamped Eq. (11) value is shown beside it, as the two differ widely near resonance.
     fcr = [float(v) for v in critical_force(p, sig)] if sig else []
-    fcr_d = (
-        [float(v) for v in critical_force(p, sig, damped=True)]
+    fcr_u = (
+        [float(v) for v in critical_force(p, sig, damped=False)]
         if sig and p.damping != (0.0, 0.0)
         else None
     )
@@ -77,6 +90,9 @@ def linear_command(
         "resonances": [
             {"sigma": float(s), "rpm": rpm(s), "omega": p.order * float(s)} for s in res
         ],
+        "locked_resonances": [
+            {"sigma": float(s), "rpm": rpm(s), "omega": p.order * float(s)} for s in locked
+        ],
         "no_resonance_band": [[lo_b, _num(hi_b)] for lo_b, hi_b in band],
         "tuning_in_band": any(lo_b <= p.tuning <= hi_b for lo_b, hi_b in band),
         "critical_force": [
@@ -84,20 +100,22 @@ def linear_command(
                 "sigma": s,
                 "rpm": rpm(s),
                 "f_cr": _num(f),
-                **({"f_cr_damped": _num(fcr_d[i])} if fcr_d is not None else {}),
+                **({"f_cr_undamped": _num(fcr_u[i])} if fcr_u is not None else {}),
             }
             for i, (s, f) in enumerate(zip(sig, fcr, strict=True))
         ],
     }
     if as_json:
-        typer.echo(json.dumps(out, indent=2, ensure_ascii=False))
+        print_json("linear", out)
         return
     _print_tables(out, p, phys is not None, loaded.path)
 
 
 def _print_tables(out: dict[str, Any], p, physical: bool, path) -> None:
     console = make_console()
-    title = f"μ = {p.mass_ratio:g}, α = {p.alpha:.4g}, δ = {p.delta:.4g}, ñ = {p.tuning:.6g}, n = {p.order:g}"
+    # name=value without spaces: Rich wraps long titles at spaces, so a narrow terminal
+    # breaks only between pairs, never inside one (a non-breaking space is no help there).
+    title = f"μ={p.mass_ratio:g}, α={p.alpha:.4g}, δ={p.delta:.4g}, ñ={p.tuning:.6g}, n={p.order:g}"
     if path is not None:
         title = f"{path}: {title}"
     hi = out["sigma_range"][1]
@@ -105,29 +123,33 @@ def _print_tables(out: dict[str, Any], p, physical: bool, path) -> None:
         title=f"Resonance speeds for σ in ({out['sigma_range'][0]:g}, {'∞' if hi is None else f'{hi:g}'}]",
         caption=title,
     )
+    t.add_column("resonance")
     t.add_column("σ", justify="right")
     t.add_column("ω = nσ", justify="right")
     if physical:
         t.add_column("rpm", justify="right")
-    for r in out["resonances"]:
-        row = [f"{r['sigma']:.12f}", f"{r['omega']:.10f}"]
-        if physical:
-            row.append(f"{r['rpm']:.3f}")
-        t.add_row(*row)
-    if not out["resonances"]:
-        t.add_row("none", "", *([""] if physical else []))
-    console.print(t)
+    for kind, key in (("coupled (absorber free)", "resonances"),
+                      ("blade, absorber locked", "locked_resonances")):
+        for r in out[key]:
+            row = [kind, f"{r['sigma']:.12f}", f"{r['omega']:.10f}"]
+            if physical:
+                row.append(f"{r['rpm']:.3f}")
+            t.add_row(*row)
+        if not out[key]:
+            t.add_row(kind, "none", "", *([""] if physical else []))
+    print_table(console, t)
 
-    b = Table(title="Tunings ñ with no resonance at any speed (other parameters fixed)")
+    b = Table(title="Tunings ñ with no resonance at any speed (other parameters fixed)",
+              caption="realisable tunings only: γ=(α+δ)/ñ²≤1")
     b.add_column("ñ from", justify="right")
     b.add_column("ñ to", justify="right")
     for lo_b, hi_b in out["no_resonance_band"]:
         b.add_row(f"{lo_b:.10f}", "∞" if hi_b is None else f"{hi_b:.10f}")
     if not out["no_resonance_band"]:
         b.add_row("none", "")
-    console.print(b)
+    print_table(console, b)
     console.print(
-        f"tuning ñ = {p.tuning:.6g} is {'inside' if out['tuning_in_band'] else 'outside'} the band"
+        f"tuning ñ={p.tuning:.6g} is {'inside' if out['tuning_in_band'] else 'outside'} the band"
     )
 
     if out["critical_force"]:
@@ -135,21 +157,21 @@ def _print_tables(out: dict[str, Any], p, physical: bool, path) -> None:
         c.add_column("σ", justify="right")
         if physical:
             c.add_column("rpm", justify="right")
-        c.add_column("f_cr", justify="right")
-        damped = "f_cr_damped" in out["critical_force"][0]
+        damped = "f_cr_undamped" in out["critical_force"][0]
+        c.add_column("f_cr (damped)" if damped else "f_cr", justify="right")
         if damped:
-            c.add_column("f_cr (damped)", justify="right")
+            c.add_column("f_cr (undamped)", justify="right")
         for r in out["critical_force"]:
             row = [f"{r['sigma']:.6g}"]
             if physical:
                 row.append(f"{r['rpm']:.2f}")
             row.append("∞" if r["f_cr"] is None else f"{r['f_cr']:.6g}")
             if damped:
-                row.append("∞" if r["f_cr_damped"] is None else f"{r['f_cr_damped']:.6g}")
+                row.append("∞" if r["f_cr_undamped"] is None else f"{r['f_cr_undamped']:.6g}")
             c.add_row(*row)
-        console.print(c)
+        print_table(console, c)
         console.print(
-            f"f = {p.force:g}: "
+            f"f={p.force:g}: "
             + ", ".join(
                 f"σ={r['sigma']:.4g} {'impacting' if r['f_cr'] is not None and p.force > r['f_cr'] else 'linear possible'}"
                 for r in out["critical_force"]

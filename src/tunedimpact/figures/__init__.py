@@ -9,14 +9,12 @@ list at the bottom of this file).
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import xarray as xr
 
-__all__ = ["FigureSpec", "FIGURES", "register", "make_figure", "write_dataset"]
+__all__ = ["FigureSpec", "FIGURES", "register", "make_figure", "save_figure", "write_dataset"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +58,9 @@ def register(number: str | int, title: str):
 def write_dataset(ds: xr.Dataset, path: Path) -> Path:
     """Write ``ds`` to netCDF atomically (temporary file in the same folder, then rename).
 
+    The file is signed (global attribute ``created_by``) so that a later run may replace it;
+    an existing file without that signature is never replaced (see :mod:`tunedimpact.outputs`).
+
     Parameters
     ----------
     ds : xarray.Dataset
@@ -69,29 +70,59 @@ def write_dataset(ds: xr.Dataset, path: Path) -> Path:
     Returns
     -------
     Path
+
+    Raises
+    ------
+    tunedimpact.outputs.OutputError
+        ``path`` exists and tunedimpact did not write it.
     """
+    from .. import __version__
+    from ..outputs import SIGNATURE, OutputError, atomic_path, written_by_us
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        ds.to_netcdf(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    if path.exists() and not written_by_us(path):
+        raise OutputError("--out", path, "a new file or one tunedimpact wrote",
+                          problem="exists and was not written by tunedimpact")
+    signed = ds.assign_attrs(created_by=f"{SIGNATURE} {__version__}")
+    with atomic_path(path) as tmp:
+        signed.to_netcdf(tmp)
     return path
 
 
-def _save_figure(fig, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=150, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+def save_figure(fig, path: str | Path, **kwargs) -> Path:
+    """Save a Matplotlib figure atomically, signed as tunedimpact's, with the user's umask.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : path
+        ``.png``, ``.pdf`` or ``.svg``.
+    **kwargs
+        Passed to ``savefig`` (default ``dpi=150, bbox_inches="tight"``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    tunedimpact.outputs.OutputError
+        ``path`` exists and tunedimpact did not write it.
+    """
+    from ..outputs import OutputError, atomic_path, image_metadata, written_by_us
+
+    path = Path(path)
+    if path.exists() and not written_by_us(path):
+        raise OutputError("--out", path, "a new file or one tunedimpact wrote",
+                          problem="exists and was not written by tunedimpact")
+    opts = {"dpi": 150, "bbox_inches": "tight", **kwargs}
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, metadata=image_metadata(path), **opts)
+    return path
+
+
+_save_figure = save_figure  # the name used before it became public
 
 
 def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = False) -> list[Path]:
@@ -122,8 +153,10 @@ def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = F
 
         raise ParameterError("figure", number, f"one of {', '.join(sorted(FIGURES, key=int))}")
     spec = FIGURES[key]
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from ..outputs import check_folder
+
+    out = check_folder(out_dir, "--out", names=[f"fig{key}.{e}" for e in ("png", "pdf", "nc")])
+    out.mkdir(exist_ok=True)
     ds = spec.compute(quick=quick)
     fig = spec.plot(ds)
     written = []

@@ -20,6 +20,7 @@ from ..linear import (
 )
 from ..model import Parameters
 from . import register
+from ._style import FREQUENCY, RATIO, SIGMA_LABEL, legend_outside
 
 __all__ = [
     "PAPER",
@@ -37,7 +38,7 @@ __all__ = [
 
 #: The captions' parameter set (μ = 0.024, δ = 0.67, α = 0.84, ñ = 3.007, n = 3).
 PAPER = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3)
-FIGSIZE = (6.0, 4.2)
+FIGSIZE = (7.6, 4.2)  # room for the legend right of the axes
 
 # Caption line styles (Fig. 2, reused for the ratios in Fig. 3).
 STYLE = {"omega11": "--", "omega22": "-.", "omega1": "-", "omega2": ":"}
@@ -94,11 +95,11 @@ def plot_fig2(ds: xr.Dataset):
     }
     for key in ("omega11", "omega22", "omega1", "omega2"):
         ax.plot(sig, ds[key].values, STYLE[key], color="k", lw=1.3, label=labels[key], gid=key)
-    ax.set_xlabel("rotor speed σ = Ω/ω₀")
-    ax.set_ylabel("natural frequency ω/ω₀")
+    ax.set_xlabel(SIGMA_LABEL)
+    ax.set_ylabel(f"natural frequency ω {FREQUENCY}")
     ax.set_xlim(sig[0], sig[-1])
     ax.set_ylim(0.0, None)
-    ax.legend(loc="upper left", frameon=False)
+    legend_outside(ax)
     ax.set_title(_caption(ds, "Fig. 2  natural frequencies"), fontsize=9)
     return fig
 
@@ -142,10 +143,10 @@ def plot_fig3(ds: xr.Dataset):
     }
     for key, (style_key, label) in spec.items():
         ax.plot(sig, ds[key].values, STYLE[style_key], color="k", lw=1.3, label=label, gid=key)
-    ax.set_xlabel("rotor speed σ = Ω/ω₀")
-    ax.set_ylabel("modal ratio rᵢ = (x/y)ᵢ = (θ/ψ)ᵢ")
+    ax.set_xlabel(SIGMA_LABEL)
+    ax.set_ylabel(f"modal ratio rᵢ = (x/y)ᵢ = (θ/ψ)ᵢ {RATIO}")
     ax.set_xlim(sig[0], sig[-1])
-    ax.legend(loc="upper left", frameon=False)
+    legend_outside(ax)
     ax.set_title(_caption(ds, "Fig. 3  modal amplitude ratios"), fontsize=9)
     return fig
 
@@ -198,14 +199,15 @@ def plot_fig4(ds: xr.Dataset):
         sr = float(ds["resonance_sigma"].sel(order=n))
         if np.isfinite(sr) and sr <= sig[-1]:
             ax.plot([sr], [n * sr], "o", color="k", ms=4, gid=f"resonance{n:g}")
-    ax.set_xlabel("rotor speed σ = Ω/ω₀")
-    ax.set_ylabel("frequency ω/ω₀")
+    ax.set_xlabel(SIGMA_LABEL)
+    ax.set_ylabel(f"frequency ω {FREQUENCY}")
     ax.set_xlim(sig[0], sig[-1])
     ax.set_ylim(0.0, 1.6)
     ax.plot([], [], "--", color="0.45", label="order lines nσ")
     ax.plot([], [], "o", color="k", ms=4, label="resonance nσ = ω₁₁")
-    ax.legend(loc="lower right", frameon=False)
-    ax.set_title(f"Fig. 4  Campbell diagram (μ = 0, δ = {ds.attrs['delta']:g})", fontsize=9)
+    legend_outside(ax)
+    ax.set_title(f"Fig. 4  Campbell diagram of the bare blade (μ = 0, δ = {ds.attrs['delta']:g})",
+                 fontsize=9)
     return fig
 
 
@@ -253,11 +255,11 @@ def plot_fig5(ds: xr.Dataset):
     if np.isfinite(lo):
         ax.axvspan(lo, hi, color="0.88", lw=0, label=f"no resonance: {lo:.4f} ≤ ñ ≤ {hi:.4f}")
     ax.axvline(ds.attrs["excitation_order"], color="0.5", lw=0.8, ls="-.", gid="order")
-    ax.set_xlabel("absorber tuning order ñ")
-    ax.set_ylabel("resonance frequency ω_r = nσ_r")
+    ax.set_xlabel(f"absorber tuning order ñ {RATIO}")
+    ax.set_ylabel(f"resonance frequency ω_r = nσ_r {FREQUENCY}")
     ax.set_xlim(nt[0], nt[-1])
     ax.set_ylim(0.0, 2.5)
-    ax.legend(loc="upper right", frameon=False, fontsize=8)
+    legend_outside(ax)
     ax.set_title(
         _caption(ds, "Fig. 5  resonance frequency versus tuning", tuning=False), fontsize=9
     )
@@ -323,15 +325,15 @@ def plot_fig6(ds: xr.Dataset):
             label=f"ñ = {t:g}",
             gid=f"tuning{t:g}",
         )
-    ax.set_xlabel("rotor speed σ = Ω/ω₀")
-    ax.set_ylabel("critical force f_cr")
+    ax.set_xlabel(SIGMA_LABEL)
+    ax.set_ylabel(f"critical force f_cr {RATIO}")
     ax.set_xlim(sig[0], sig[-1])
     ax.set_ylim(0.0, 0.01)
-    ax.legend(loc="upper left", frameon=False)
+    legend_outside(ax)
     a = ds.attrs
     ax.set_title(
         f"Fig. 6  f_cr (μ = {a['mass_ratio']:g}, δ = {a['delta']:g}, α = {a['alpha']:g}, "
-        f"n = {a['order']:g})",
+        f"n = {a['order']:g}, undamped)",
         fontsize=9,
     )
     return fig

@@ -3,7 +3,8 @@ orbit overlay for Figure 9's phase planes.
 
 ``compute_fig8(quick)`` returns the :func:`tunedimpact.orbits.response_curve` Dataset with the
 located bifurcations added on an ``event`` dimension; ``plot_fig8(ds)`` draws the four panels:
-stable physical orbits solid, unstable dashed, the part of a branch that violates
+stable physical orbits solid, unstable dashed, neutral (e = 1 undamped: multipliers on the
+unit circle to their computed accuracy) dotted, the part of a branch that violates
 non-penetration (Eq. 16) in a pale colour, the absorber-locked linear reference dotted, and
 the located bifurcations marked.
 """
@@ -16,6 +17,7 @@ import xarray as xr
 from ..model import Parameters
 from ..orbits import bifurcations_dataset, locate_bifurcations, orbit_curve, response_curve
 from . import register
+from ._style import ANGLE, SIGMA_LABEL, VELOCITY, case_text, legend_outside
 
 __all__ = ["FIG8", "compute_fig8", "plot_fig8", "plot_orbit_overlay"]
 
@@ -58,9 +60,10 @@ def _split(ds: xr.Dataset, var: str, br: int, transform=None):
             y = transform(y)
     phys = ds["physical"].values[:, br] == 1
     stab = ds["stable"].values[:, br] == 1
+    neut = (ds["neutral"].values[:, br] == 1) if "neutral" in ds else np.zeros_like(stab)
     sign = ds["sign_ok"].values[:, br] == 1
-    return (np.where(phys & stab, y, np.nan), np.where(phys & ~stab, y, np.nan),
-            np.where(sign & ~phys, y, np.nan), y)
+    return (np.where(phys & stab, y, np.nan), np.where(phys & ~stab & ~neut, y, np.nan),
+            np.where(phys & neut, y, np.nan), np.where(sign & ~phys, y, np.nan), y)
 
 
 def plot_fig8(ds: xr.Dataset):
@@ -77,25 +80,28 @@ def plot_fig8(ds: xr.Dataset):
     """
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.5), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(10.5, 6.5), layout="constrained", sharex=True)
     sig = ds["sigma"].values
     panels = [
-        ("x0", lambda v: np.log10(np.abs(v)), "(a) log$_{10}|x|$ at impact"),
-        ("xdot0", None, r"(b) $\dot x$ at impact"),
-        ("ydot0", None, r"(c) $\dot y$ just after impact"),
-        ("phase", None, r"(d) forcing phase $n\sigma t_0$ (rad)"),
+        ("x0", lambda v: np.log10(np.abs(v)), f"(a) log₁₀|x| at impact, x in {ANGLE}"),
+        ("xdot0", None, f"(b) ẋ at impact {VELOCITY}"),
+        ("ydot0", None, f"(c) ẏ just after impact {VELOCITY}"),
+        ("phase", None, "(d) forcing phase nστ₀ [rad]"),
     ]
     seen: set[str] = set()
     for ax, (var, tr, label) in zip(axes.flat, panels, strict=True):
         for br in range(ds.sizes["branch"]):
-            stable, unstable, penetrating, full = _split(ds, var, br, tr)
-            if np.all(np.isnan(stable)) and np.all(np.isnan(unstable)) and np.all(
-                    np.isnan(penetrating)):
+            stable, unstable, neutral, penetrating, full = _split(ds, var, br, tr)
+            if all(np.all(np.isnan(v)) for v in (stable, unstable, neutral, penetrating)):
                 continue
             ax.plot(sig, stable, "-", color="C0", lw=1.4,
                     label="stable" if br == 0 else None)
             ax.plot(sig, unstable, "--", color="C3", lw=1.2,
                     label="unstable" if br == 0 else None)
+            if np.isfinite(neutral).any():
+                ax.plot(sig, neutral, ":", color="C2", lw=1.4, gid="neutral",
+                        label="neutral (|μ| = 1)" if "neutral" not in seen else None)
+                seen.add("neutral")
             ax.plot(sig, penetrating, "-", color="0.7", lw=1.0,
                     label="penetrating (Eq. 16 fails)" if br == 0 else None)
             for k in range(ds.sizes.get("event", 0)):
@@ -114,13 +120,21 @@ def plot_fig8(ds: xr.Dataset):
             with np.errstate(divide="ignore"):
                 ax.plot(sig, np.log10(ds["X_locked"].values), ":", color="k", lw=1.2,
                         label="absorber locked (linear)")
-            ax.legend(fontsize=7, loc="upper left")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    # One legend for all panels, right of the grid, collected from every panel (a neutral
+    # stretch may show only in some).
+    handles: dict = {}
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    labels = list(handles)
+    legend_outside(axes[0, 1], handles=[handles[k] for k in labels], labels=labels)
     for ax in axes[1]:
-        ax.set_xlabel(r"rotor speed $\sigma$")
-    fig.suptitle(r"Symmetric impacting response: $\mu$=0.024, $\tilde n$=3.007, e=0.8, "
-                 "f=0.005, n=3", fontsize=10)
+        ax.set_xlabel(SIGMA_LABEL)
+    periods = sorted({int(v) for v in ds["period_n"].values}) if "period_n" in ds.coords else [1]
+    fig.suptitle("Symmetric impacting orbits (N = "
+                 f"{', '.join(map(str, periods))}): {case_text(ds.attrs)}", fontsize=10)
     return fig
 
 

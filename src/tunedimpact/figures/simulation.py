@@ -1,7 +1,9 @@
 """Figures 7, 9 and 10 of the paper: simulated steady states (exact event-driven runs).
 
 Every run starts at rest at z = 0 (τ = 0) and discards a transient; the recorded window is
-sampled from the closed-form trajectory (held segments included).
+sampled from the closed-form trajectory (held segments included), with the exact states just
+before and just after every impact inserted from the impact log, so the phase portraits
+reach the stops and break at each velocity jump instead of cutting a chord across it.
 """
 
 from __future__ import annotations
@@ -11,9 +13,11 @@ import math
 import numpy as np
 import xarray as xr
 
+from .._labels import cf_attrs
 from ..model import Parameters
 from ..simulate import steady_state
 from . import register
+from ._style import ANGLE, TIME, VELOCITY, break_at_impacts, case_text, legend_below, with_impacts
 
 __all__ = [
     "FIG9_SIGMAS",
@@ -33,7 +37,6 @@ _FIG7 = Parameters(mass_ratio=0.024, delta=0.67, alpha=0.84, tuning=3.007, order
 _FIG9 = Parameters(mass_ratio=0.024, delta=0.67, alpha=0.84, tuning=3.007, order=3,
                    restitution=0.8, force=0.005)
 _SAMPLES_PER_PERIOD = 200
-_D = "1"  # dimensionless units
 
 
 
@@ -43,7 +46,7 @@ def _window(ss, periods: float) -> tuple[np.ndarray, np.ndarray]:
     t = sim.t_final - periods * period + period / _SAMPLES_PER_PERIOD * np.arange(
         int(periods * _SAMPLES_PER_PERIOD) + 1)
     t = t[t >= sim.t0]
-    return t, sim.trajectory(t)
+    return with_impacts(t, sim.trajectory(t), sim)
 
 
 def compute_fig7(quick: bool = False) -> xr.Dataset:
@@ -66,8 +69,9 @@ def compute_fig7(quick: bool = False) -> xr.Dataset:
     names = (("x", "primary displacement x"), ("y", "absorber displacement y"),
              ("xdot", "primary velocity ẋ"), ("ydot", "absorber velocity ẏ"))
     ds = xr.Dataset(
-        {k: ("time", s[:, i], {"long_name": ln, "units": _D}) for i, (k, ln) in enumerate(names)},
-        coords={"time": ("time", t, {"long_name": "time τ", "units": _D})},
+        {k: ("time", s[:, i], cf_attrs(ln, "psi0" if i < 2 else "psi0 omega0"))
+         for i, (k, ln) in enumerate(names)},
+        coords={"time": ("time", t, cf_attrs("time τ", "1/omega0"))},
         attrs=_FIG7.to_attrs(sigma=0.17, steady_state=ss.kind,
                      period_impacts=ss.period_impacts, period_forcing=ss.period_forcing),
     )
@@ -88,22 +92,32 @@ def plot_fig7(ds: xr.Dataset):
     """
     import matplotlib.pyplot as plt
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(8.0, 3.6), layout="constrained")
-    a.plot(ds["x"], ds["xdot"], lw=1.0)
-    a.set_xlabel("x")
-    a.set_ylabel("ẋ")
-    a.set_title("(a)")
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.0, 4.2), layout="constrained")
+    x, xd, y, yd = break_at_impacts(ds["time"].values, ds["x"].values, ds["xdot"].values,
+                                    ds["y"].values, ds["ydot"].values)
+    a.plot(x, xd, lw=1.0, gid="phase_x")
+    a.set_xlabel(f"blade angle x {ANGLE}")
+    a.set_ylabel(f"blade velocity ẋ {VELOCITY}")
+    a.set_title("(a) blade", fontsize=9)
     a.ticklabel_format(style="sci", scilimits=(-2, 2))
-    b.plot(ds["y"], ds["ydot"], lw=1.0)
-    b.set_xlabel("y")
-    b.set_ylabel("ẏ")
-    b.set_title("(b)")
-    b.axvline(-1, color="0.6", lw=0.8)
+    b.plot(y, yd, lw=1.0, gid="phase_y", label="simulated (gaps: impacts)")
+    b.set_xlabel(f"absorber angle y {ANGLE}")
+    b.set_ylabel(f"absorber velocity ẏ {VELOCITY}")
+    b.set_title("(b) absorber", fontsize=9)
+    b.axvline(-1, color="0.6", lw=0.8, label="stops y = ±1")
     b.axvline(1, color="0.6", lw=0.8)
+    legend_below(b)
     k, m = int(ds.attrs["period_impacts"]), int(ds.attrs["period_forcing"])
-    fig.suptitle(f"σ = {ds.attrs['sigma']:g}: {ds.attrs['steady_state']} "
-                 f"({k} impact{'s' if k != 1 else ''} per {m} forcing period{'s' if m != 1 else ''})",
-                 fontsize=10)
+    yv = ds["y"].values
+    sides = ("two-sided" if np.nanmax(yv) >= 1.0 and np.nanmin(yv) <= -1.0 else
+             f"one-sided (y = {'+1' if np.nanmax(yv) >= 1.0 else '−1'} only)")
+    fig.suptitle(
+        f"Fig. 7  simulated from rest: {case_text(ds.attrs)}\n"
+        f"The model's attractor: {ds.attrs['steady_state']}, {sides}, {k} impact"
+        f"{'s' if k != 1 else ''} per {m} forcing period{'s' if m != 1 else ''}.\n"
+        "The paper draws a symmetric orbit; in this model that orbit is unstable "
+        "(docs/theory.md, discrepancy 7).",
+        fontsize=9)
     return fig
 
 
@@ -122,11 +136,12 @@ def compute_fig9(quick: bool = False) -> xr.Dataset:
         the steady-state kind and period per σ.
     """
     periods = 6.0 if quick else 30.0
-    ys, yds, kinds, pk, pf = [], [], [], [], []
+    ts, ys, yds, kinds, pk, pf = [], [], [], [], [], []
     for sg in FIG9_SIGMAS:
         ss = steady_state(_FIG9, sg, np.zeros(4), transient_impacts=1000 if quick else 20000,
                           record_impacts=100 if quick else 600)
-        _, s = _window(ss, periods)
+        t, s = _window(ss, periods)
+        ts.append(t)
         ys.append(s[:, 1])
         yds.append(s[:, 3])
         kinds.append(ss.kind)
@@ -140,34 +155,46 @@ def compute_fig9(quick: bool = False) -> xr.Dataset:
     npts = 200  # per half cycle; orbit_curve returns the full cycle (2 * npts samples)
     oy = np.full((len(FIG9_SIGMAS), 2 * npts), np.nan)
     oyd = np.full_like(oy, np.nan)
+    ot = np.full_like(oy, np.nan)
     ostable = np.zeros(len(FIG9_SIGMAS), dtype=np.int8)
+    oneutral = np.zeros(len(FIG9_SIGMAS), dtype=np.int8)
     ophys = np.zeros(len(FIG9_SIGMAS), dtype=np.int8)
     for i, sg in enumerate(FIG9_SIGMAS):
         try:
             oc = orbit_curve(_FIG9, sg, branch=0, points=npts)
         except (ValueError, IndexError):
             continue
-        oy[i], oyd[i] = oc["y"].values, oc["ydot"].values
+        oy[i], oyd[i], ot[i] = oc["y"].values, oc["ydot"].values, oc["tau"].values
         ostable[i], ophys[i] = int(oc.attrs["stable"]), int(oc.attrs["physical"])
+        oneutral[i] = int(oc.attrs.get("neutral", 0))
     ds = xr.Dataset(
         {
             "orbit_y": (("sigma", "orbit_sample"), oy,
-                        {"long_name": "predicted symmetric orbit y", "units": _D}),
+                        cf_attrs("predicted symmetric orbit y", "psi0")),
             "orbit_ydot": (("sigma", "orbit_sample"), oyd,
-                           {"long_name": "predicted symmetric orbit ẏ", "units": _D}),
-            "orbit_stable": ("sigma", ostable, {"long_name": "predicted orbit is stable"}),
+                           cf_attrs("predicted symmetric orbit ẏ", "psi0 omega0")),
+            "orbit_tau": (("sigma", "orbit_sample"), ot,
+                          cf_attrs("time τ on the predicted orbit (repeats at impacts)", "1/omega0")),
+            "orbit_stable": ("sigma", ostable, cf_attrs("predicted orbit is stable (0/1)")),
+            "orbit_neutral": ("sigma", oneutral,
+                              cf_attrs("predicted orbit is neutral (|μ| = 1) (0/1)")),
             "orbit_physical": ("sigma", ophys,
-                               {"long_name": "predicted orbit respects the stops (Eq. 16)"}),
+                               cf_attrs("predicted orbit respects the stops (Eq. 16) (0/1)")),
+            "time": (("sigma", "sample"), np.array([v[-n:] for v in ts]),
+                     cf_attrs("time τ (repeats at each impact: states before, after)", "1/omega0")),
             "y": (("sigma", "sample"), np.array([v[-n:] for v in ys]),
-                  {"long_name": "absorber displacement y", "units": _D}),
+                  cf_attrs("absorber displacement y", "psi0")),
             "ydot": (("sigma", "sample"), np.array([v[-n:] for v in yds]),
-                     {"long_name": "absorber velocity ẏ", "units": _D}),
-            "steady_state": ("sigma", np.array(kinds, dtype=str)),
-            "period_impacts": ("sigma", np.array(pk)),
-            "period_forcing": ("sigma", np.array(pf)),
+                     cf_attrs("absorber velocity ẏ", "psi0 omega0")),
+            "steady_state": ("sigma", np.array(kinds, dtype=str),
+                             {"long_name": "kind of the simulated steady state"}),
+            "period_impacts": ("sigma", np.array(pk),
+                               cf_attrs("impacts per period of the steady state")),
+            "period_forcing": ("sigma", np.array(pf),
+                               cf_attrs("forcing periods per period of the steady state")),
         },
         coords={"sigma": ("sigma", np.array(FIG9_SIGMAS),
-                          {"long_name": "rotor speed σ", "units": _D})},
+                          cf_attrs("rotor speed σ", "omega0"))},
         attrs=_FIG9.to_attrs(window_periods=periods),
     )
     return ds
@@ -187,23 +214,46 @@ def plot_fig9(ds: xr.Dataset):
     """
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 3, figsize=(10.0, 6.0), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(2, 3, figsize=(10.0, 7.0), layout="constrained", sharex=True)
+    handles: dict = {}
     for i, ax in enumerate(axes.flat):
         d = ds.isel(sigma=i)
-        ax.plot(d["y"], d["ydot"], lw=0.5, color="C0", label="simulated steady state")
+        if "time" in d:
+            y, yd = break_at_impacts(d["time"].values, d["y"].values, d["ydot"].values)
+        else:  # data written before the impact states were inserted
+            y, yd = d["y"].values, d["ydot"].values
+        ax.plot(y, yd, lw=0.5, color="C0", gid="simulated",
+                label="simulated steady state (gaps: impacts)")
         if np.isfinite(d["orbit_y"].values).any():
             stable, physical = bool(d["orbit_stable"]), bool(d["orbit_physical"])
-            what = ("stable" if stable else "unstable") + ("" if physical else ", penetrating")
-            ax.plot(d["orbit_y"], d["orbit_ydot"], color="k", lw=0.9,
-                    ls="-" if stable else "--", label=f"predicted orbit ({what})")
-        ax.legend(fontsize=6, loc="lower center")
+            neutral = bool(d["orbit_neutral"]) if "orbit_neutral" in d else False
+            what = ("stable" if stable else "neutral" if neutral else "unstable") + (
+                "" if physical else ", penetrating")
+            oy, oyd = d["orbit_y"].values, d["orbit_ydot"].values
+            if "orbit_tau" in d:
+                oy, oyd = break_at_impacts(d["orbit_tau"].values, oy, oyd)
+            ax.plot(oy, oyd, color="k", lw=0.9, gid="predicted",
+                    ls="-" if stable else ":" if neutral else "--",
+                    label=f"predicted symmetric orbit ({what})")
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
         kind = str(d["steady_state"].values)
         label = kind if kind != "periodic" else (
             f"periodic {int(d['period_impacts'])}/{int(d['period_forcing'])}T")
         ax.set_title(f"({'abcdef'[i]}) σ = {float(d['sigma']):g}: {label}", fontsize=9)
-        ax.set_xlabel("y")
-        ax.set_ylabel("ẏ")
+        ax.set_xlabel(f"absorber angle y {ANGLE}")
+        ax.set_ylabel(f"absorber velocity ẏ {VELOCITY}")
         ax.set_xlim(-1.1, 1.1)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=2,
+               fontsize=8, frameon=False)
+    a = ds.attrs
+    fig.suptitle(
+        f"Fig. 9  absorber phase planes, simulated from rest (last {a['window_periods']:g} "
+        f"forcing periods): {case_text(a, ('mass_ratio', 'delta', 'alpha', 'tuning', 'order', 'restitution', 'force'))}\n"
+        "Each panel shows the model's attractor after the transient. (a): the paper draws a "
+        "symmetric periodic orbit; in this model it is unstable\nand the motion impacts one "
+        "stop only, converging very slowly (docs/theory.md, simulated steady states).",
+        fontsize=9)
     return fig
 
 
@@ -232,17 +282,17 @@ def compute_fig10(quick: bool = False) -> xr.Dataset:
     sec = sim.poincare()
     ds = xr.Dataset(
         {
-            "x_t": ("time", x, {"long_name": "primary displacement x", "units": _D}),
+            "x_t": ("time", x, cf_attrs("primary displacement x", "psi0")),
             "x": ("impact", sec["x"].values,
-                  {"long_name": "x at impact (y = +1)", "units": _D}),
+                  cf_attrs("x at impact (y = +1)", "psi0")),
             "xdot": ("impact", sec["xdot_after"].values,
-                     {"long_name": "ẋ just after impact (y = +1)", "units": _D}),
+                     cf_attrs("ẋ just after impact (y = +1)", "psi0 omega0")),
             "ydot": ("impact", sec["ydot_after"].values,
-                     {"long_name": "ẏ just after impact (y = +1)", "units": _D}),
+                     cf_attrs("ẏ just after impact (y = +1)", "psi0 omega0")),
             "t0": ("impact", np.mod(sec["impact_time"].values, period),
-                   {"long_name": "forcing phase τ₀ mod 2π/ω", "units": _D}),
+                   cf_attrs("forcing phase τ₀ mod 2π/ω", "1/omega0")),
         },
-        coords={"time": ("time", t, {"long_name": "time τ", "units": _D})},
+        coords={"time": ("time", t, cf_attrs("time τ", "1/omega0"))},
         attrs=_FIG9.to_attrs(sigma=sigma, steady_state=ss.kind,
                      transient_impacts=2000 if quick else 12000,
                      recorded_impacts=sim.n_impacts, forcing_period=period),
@@ -268,20 +318,21 @@ def plot_fig10(ds: xr.Dataset):
     gs = fig.add_gridspec(2, 2)
     a = fig.add_subplot(gs[0, :])
     a.plot(ds["time"], ds["x_t"], lw=0.3)
-    a.set_xlabel("τ")
-    a.set_ylabel("x")
-    a.set_title(f"(a) σ = {ds.attrs['sigma']:g}, {ds.attrs['recorded_impacts']} impacts after "
+    a.set_xlabel(f"time τ = ω₀t {TIME}")
+    a.set_ylabel(f"blade angle x {ANGLE}")
+    a.set_title(f"(a) {ds.attrs['recorded_impacts']} impacts after "
                 f"{ds.attrs['transient_impacts']}: {ds.attrs['steady_state']}", fontsize=9)
     b = fig.add_subplot(gs[1, 0])
     b.plot(ds["x"], ds["xdot"], ".", ms=1.5)
-    b.set_xlabel("x")
-    b.set_ylabel("ẋ")
-    b.set_title("(b) impacts at y = +1", fontsize=9)
+    b.set_xlabel(f"blade angle x at impact {ANGLE}")
+    b.set_ylabel(f"blade velocity ẋ after impact {VELOCITY}")
+    b.set_title("(b) Poincaré section: impacts at y = +1", fontsize=9)
     c = fig.add_subplot(gs[1, 1])
     c.plot(ds["t0"], ds["ydot"], ".", ms=1.5)
-    c.set_xlabel("τ₀ mod 2π/ω")
-    c.set_ylabel("ẏ")
-    c.set_title("(c) impacts at y = +1", fontsize=9)
+    c.set_xlabel(f"impact time τ₀ mod 2π/ω {TIME}")
+    c.set_ylabel(f"absorber velocity ẏ after impact {VELOCITY}")
+    c.set_title("(c) Poincaré section: impacts at y = +1", fontsize=9)
+    fig.suptitle(f"Fig. 10  simulated from rest: {case_text(ds.attrs)}", fontsize=10)
     return fig
 
 

@@ -11,9 +11,11 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from .._labels import cf_attrs
 from ..model import Parameters
-from ..sweeps import LOCKED_DAMPING, peak_response
+from ..sweeps import LOCKED_DAMPING, READING_CONVERGED, READING_NO_SIMULATION, peak_response
 from . import register
+from ._style import ANGLE, FORCE_LABEL, SIGMA_LABEL, case_text, legend_below, legend_outside
 
 __all__ = [
     "FIG11_CASES",
@@ -73,7 +75,11 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
     xarray.Dataset
         On ``case`` × ``force``: ``x_max_periodic`` (paper's reading), ``x_max_physical``,
         ``x_max_linear``, ``x_max_locked``; on ``case`` × ``sim_force``:
-        ``x_max_simulated`` (NaN where not simulated). ``panel`` and ``label`` on ``case``.
+        ``x_max_simulated`` (NaN where not simulated) with its recommended reading
+        ``x_max_recommended``, ``reading_status`` and ``recommended_reason`` (see
+        :func:`tunedimpact.sweeps.peak_response`; undamped, as here, the simulated peaks are
+        flagged as not converged, and unsimulated cases carry the orbit method's
+        ``no_simulation``). ``panel`` and ``label`` on ``case``.
     """
     cases = fig11_cases()
     params = [c[2] for c in cases]
@@ -95,17 +101,30 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
     ds = orb[["x_max_periodic", "x_max_physical", "x_max_linear", "x_max_locked",
               "sigma_periodic", "sigma_physical"]]
     ds = ds.assign_coords(
-        panel=("case", np.array([c[0] for c in cases])),
-        label=("case", np.array([c[1] for c in cases])),
-        sim_force=("sim_force", sim_forces, {"long_name": "simulated force amplitude f"}),
+        panel=("case", np.array([c[0] for c in cases]), {"long_name": "panel of Fig. 11"}),
+        label=("case", np.array([c[1] for c in cases]), {"long_name": "curve label"}),
+        sim_force=("sim_force", sim_forces, cf_attrs("simulated force amplitude f")),
     )
     ds["x_max_simulated"] = (("case", "sim_force"), xs,
-                             {"long_name": "simulated peak |x| (up and down sweeps)",
-                              "units": "psi0"})
+                             cf_attrs("simulated peak |x| (up and down sweeps)", "psi0"))
     ds.attrs.update(title="Fig. 11: peak response vs force amplitude",
                     sim_sigma_min=float(sim_sig[0]), sim_sigma_max=float(sim_sig[-1]),
                     sim_sigma_points=int(sim_sig.size), sim_transient_periods=tr,
                     sim_record_periods=rec)
+    # The recommended reading at each simulated point (the orbit curves recommend none).
+    status = np.full(xs.shape, READING_NO_SIMULATION, dtype=np.int8)
+    status[sim_sel] = sim["reading_status"].values
+    reason = np.full(xs.shape, str(orb["recommended_reason"].values[0, 0]), dtype=object)
+    reason[sim_sel] = sim["recommended_reason"].values
+    best = np.full(xs.shape, np.nan)
+    best[sim_sel] = sim["x_max_recommended"].values
+    ds["x_max_recommended"] = (("case", "sim_force"), best, cf_attrs(
+        "recommended peak |x|: the simulated peak where converged, NaN otherwise", "psi0"))
+    ds["reading_status"] = (("case", "sim_force"), status,
+                            {**sim["reading_status"].attrs,
+                             "long_name": "status of the recommended reading"})
+    ds["recommended_reason"] = (("case", "sim_force"), reason,
+                                {"long_name": "why the reading is (not) the design answer"})
     return ds
 
 
@@ -143,9 +162,9 @@ def plot_peak_response(ds: xr.Dataset, ax=None, *, color=None, label: str = ""):
                 label=f"{pre}simulated")
     ax.plot(f, ds["x_max_locked"].values, ":", color="0.4", gid="locked",
             label=f"locked (ζ = {ds.attrs.get('locked_damping', LOCKED_DAMPING):g})")
-    ax.set_xlabel("force amplitude f")
-    ax.set_ylabel("peak response x_max")
-    ax.legend(fontsize=7)
+    ax.set_xlabel(FORCE_LABEL)
+    ax.set_ylabel(f"peak blade response x_max {ANGLE}")
+    legend_outside(ax, fontsize=7)
     return ax
 
 
@@ -164,7 +183,7 @@ def plot_fig11(ds: xr.Dataset):
     """
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15.0, 4.6), layout="constrained", sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15.0, 6.0), layout="constrained", sharey=True)
     f = ds["force"].values
     fsim = ds["sim_force"].values
     panels = [p for p, _f, _v in FIG11_CASES]
@@ -180,18 +199,42 @@ def plot_fig11(ds: xr.Dataset):
                     gid=f"physical:{lab}", label=f"{lab} stable & physical")
             ys = row["x_max_simulated"].values
             if np.isfinite(ys).any():
-                ax.plot(fsim, ys, "o", color=c, ms=5, mfc="none", gid=f"simulated:{lab}",
-                        label=f"{lab} simulated")
+                # Filled: the recommended reading (converged); open: not converged.
+                ok = (row["reading_status"].values == READING_CONVERGED
+                      if "reading_status" in row else np.zeros(ys.shape, dtype=bool))
+                if (np.isfinite(ys) & ~ok).any():
+                    ax.plot(fsim[~ok], ys[~ok], "o", color=c, ms=5, mfc="none",
+                            gid=f"simulated:{lab}", label=f"{lab} simulated, not converged")
+                if ok.any():
+                    ax.plot(fsim[ok], ys[ok], "o", color=c, ms=5, gid=f"recommended:{lab}",
+                            label=f"{lab} simulated, converged")
         ref = ds.isel(case=idx[0])
         ax.plot(f, ref["x_max_locked"].values, ":", color="0.35", lw=1.4, gid="locked",
                 label=f"absorber locked, ζ = {ds.attrs.get('locked_damping', LOCKED_DAMPING):g}")
         ax.set_yscale("log")
         ax.set_xlim(0.0, f[-1] * 1.02)
-        ax.set_xlabel("force amplitude f")
-        ax.set_title(f"({panel})")
+        ax.set_xlabel(FORCE_LABEL)
+        field = next(fd for pn, fd, _v in FIG11_CASES if pn == panel)
+        fixed = ", ".join(f"{_SYMBOL[k]} = {v:g}" for k, v in
+                          (("mass_ratio", 0.024), ("restitution", 0.8), ("tuning", 3.007))
+                          if k != field)
+        ax.set_title(f"({panel}) {_SYMBOL[field]} varied ({fixed})", fontsize=9)
         ax.grid(True, which="both", alpha=0.25)
-        ax.legend(fontsize=6.5, ncol=2, loc="lower right")
-    axes[0].set_ylabel("peak blade response x_max (units of ψ₀)")
+        legend_below(ax, fontsize=6.5, bbox_to_anchor=(0.5, -0.2))
+    axes[0].set_ylabel(f"peak blade response x_max {ANGLE}")
+    fig.suptitle(
+        f"Fig. 11  peak blade response over σ ∈ [{FIG11_SIGMA[0]:g}, {FIG11_SIGMA[1]:g}] "
+        f"versus force: δ = {_BASE['delta']:g}, α = {_BASE['alpha']:g}, "
+        f"n = {_BASE['order']:g}, undamped", fontsize=10)
+    if "reading_status" in ds:
+        st = ds["reading_status"].values[np.isfinite(ds["x_max_simulated"].values)]
+        n_ok = int((st == READING_CONVERGED).sum())
+        # Below everything (constrained layout places it): the figure's design answer.
+        fig.supxlabel(
+            f"Recommended reading: the simulated peak with the design's damping where it is "
+            f"converged in dwell time and on the σ grid (filled markers; {n_ok} of {st.size} "
+            "here). Undamped, the rest are not converged (open): add modal damping. The "
+            "orbit curves are not a design answer (docs/theory.md).", fontsize=7.5)
     return fig
 
 
@@ -231,14 +274,17 @@ def plot_bifurcation_diagram(ds: xr.Dataset, ax=None):
                     label=f"chatter / sticking ({sw})")
         if ax2 is not None:
             ax2.plot(sig, d["lyapunov"].values, ".-", ms=3, lw=0.8, color=colors[str(sw)])
-    ax.set_ylabel("x at impacts at y = +1")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(f"blade angle x at impacts at y = +1 {ANGLE}")
+    legend_outside(ax)
     if ax2 is not None:
         ax2.axhline(0.0, color="0.5", lw=0.8)
-        ax2.set_ylabel("Lyapunov λ (1/T)")
-        ax2.set_xlabel("rotor speed σ")
+        ax2.set_ylabel("Lyapunov λ [1/T]")
+        ax2.set_xlabel(SIGMA_LABEL)
     else:
-        ax.set_xlabel("rotor speed σ")
+        ax.set_xlabel(SIGMA_LABEL)
+    a = ds.attrs
+    if "mass_ratio" in a and ax2 is not None:
+        fig.suptitle(f"Bifurcation diagram: {case_text(a)}", fontsize=9)
     return fig
 
 

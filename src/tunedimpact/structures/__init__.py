@@ -1,0 +1,24 @@
+"""What is modelled: linear rotating structures and their builders.
+
+:class:`Structure` describes a linear structure as a function of rotor speed σ (mass,
+stiffness K₀ + σ²K₁, damping, engine-order forcing, constrained coordinates with stops and
+impact laws, names and units); :meth:`Structure.at` gives the engine's
+:class:`~tunedimpact.flight.LinearSystem` at one speed. Builders: :func:`paper_blade` (the
+paper's blade–absorber model, from :class:`~tunedimpact.model.Parameters` or a physical
+design) and :func:`impact_oscillator` (the 1-DOF impact oscillator).
+"""
+
+from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
+from .impact_oscillator import impact_oscillator
+from .paper_blade import paper_blade, paper_blade_tuning, paper_parameters
+
+__all__ = [
+    "EngineOrderForcing",
+    "Stops",
+    "Structure",
+    "TuningFamily",
+    "impact_oscillator",
+    "paper_blade",
+    "paper_blade_tuning",
+    "paper_parameters",
+]

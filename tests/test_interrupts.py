@@ -1,0 +1,202 @@
+"""Interrupts: SIGINT (Ctrl-C) and SIGTERM end every command with exit code 130 / 143 and one
+line saying what is saved, no traceback; the embedded Dask cluster goes down with the
+command; a study and ``reproduce`` resume where they stopped.
+
+Each test sends a real signal to a real ``python -m tunedimpact`` subprocess.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import stat
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+#: 600 blocks of 2 points: about 10 s on one core, so a signal lands midway.
+SPEC = (
+    'analysis = "modes"\n[parameters]\nalpha = 0.84\ndelta = 0.67\n'
+    "[grid]\nmass_ratio = {start = 0.001, stop = 0.03, num = 30}\n"
+    "sigma = {start = 0.05, stop = 0.6, num = 40}\n[execution]\nblock = 2\n"
+)
+NBLOCKS = 600
+SAVED = re.compile(r"^interrupted: (\d+)/(\d+) blocks saved in (\S+); run the same command "
+                   r"to resume$")
+
+
+class Command:
+    """``python -m tunedimpact ARGS`` in its own session (so that a signal can be sent to
+    its whole process group, as a terminal's Ctrl-C is), with stderr collected live."""
+
+    def __init__(self, *args, cwd: Path, umask: int | None = None):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tunedimpact", *map(str, args)], cwd=cwd,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+            preexec_fn=(lambda: os.umask(umask)) if umask is not None else None,
+        )
+        self.err: list[str] = []
+        self.out: list[str] = []
+        self._readers = [threading.Thread(target=self._read, args=(s, b), daemon=True)
+                         for s, b in ((self.proc.stderr, self.err), (self.proc.stdout, self.out))]
+        for t in self._readers:
+            t.start()
+
+    @staticmethod
+    def _read(stream, buf):
+        for line in stream:
+            buf.append(line)
+
+    def wait_until(self, predicate, timeout: float = 90.0) -> None:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            if predicate():
+                return
+            if self.proc.poll() is not None:
+                raise AssertionError(f"ended early ({self.proc.returncode}): {self.stderr}")
+            time.sleep(0.02)
+        raise AssertionError(f"timed out waiting; stderr so far: {self.stderr}")
+
+    def signal(self, sig: int, *, group: bool = False) -> float:
+        """Send ``sig``; returns the seconds until the command had exited."""
+        t0 = time.time()
+        if group:
+            os.killpg(self.proc.pid, sig)
+        else:
+            self.proc.send_signal(sig)
+        self.proc.wait(timeout=60)
+        for t in self._readers:
+            t.join(timeout=10)
+        return time.time() - t0
+
+    @property
+    def stderr(self) -> str:
+        return "".join(self.err)
+
+    def children(self) -> list[int]:
+        """Pids of the command's child processes (Linux /proc)."""
+        kids = []
+        for task in Path(f"/proc/{self.proc.pid}/task").iterdir():
+            kids += [int(p) for p in (task / "children").read_text().split()]
+        return kids
+
+
+def the_one_line(cmd: Command, code: int) -> str:
+    """The command exited with ``code`` and printed exactly one line, no traceback."""
+    err = cmd.stderr
+    assert cmd.proc.returncode == code, err
+    assert "Traceback" not in err and "never awaited" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    interrupted = [line for line in lines if line.startswith("interrupted:")]
+    assert len(interrupted) == 1, err
+    assert interrupted[0] == lines[-1], err
+    return interrupted[0]
+
+
+def blocks_done(store: Path) -> int:
+    done = store / "progress" / "done" / "c"
+    return len(list(done.iterdir())) if done.is_dir() else 0
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.fixture
+def spec(tmp_path):
+    (tmp_path / "spec.toml").write_text(SPEC)
+    return tmp_path
+
+
+def test_serial_study_sigint_then_sigterm_then_resume(spec):
+    store = spec / "s.zarr"
+    cmd = Command("study", "spec.toml", "--out", store, "--workers", "1", cwd=spec)
+    cmd.wait_until(lambda: blocks_done(store) >= 20)
+    cmd.signal(signal.SIGINT)
+    m = SAVED.match(the_one_line(cmd, 130))
+    assert m, cmd.stderr
+    first = int(m.group(1))
+    assert 20 <= first < NBLOCKS and int(m.group(2)) == NBLOCKS
+    assert blocks_done(store) == first  # the line tells the truth
+
+    again = Command("study", "spec.toml", "--out", store, "--workers", "1", cwd=spec)
+    again.wait_until(lambda: blocks_done(store) >= first + 10)
+    again.signal(signal.SIGTERM)
+    m = SAVED.match(the_one_line(again, 143))
+    assert m and int(m.group(1)) == blocks_done(store) > first
+    assert f"resuming {store}: {first} blocks reused, {NBLOCKS - first} to compute" in \
+        again.stderr
+
+
+def test_dask_study_sigterm_and_ctrl_c_shut_the_cluster_down(spec):
+    store = spec / "d.zarr"
+    cmd = Command("study", "spec.toml", "--out", store, "--workers", "2", cwd=spec)
+    cmd.wait_until(lambda: blocks_done(store) >= 5)
+    workers = cmd.children()
+    elapsed = cmd.signal(signal.SIGTERM)
+    m = SAVED.match(the_one_line(cmd, 143))
+    assert m and int(m.group(1)) == blocks_done(store)
+    assert elapsed < 8, f"took {elapsed:.1f} s to exit"  # cluster down in ~2 s, then exit
+    assert workers and not any(alive(p) for p in workers)
+
+    # Ctrl-C in a terminal reaches every process of the group, the workers included
+    first = blocks_done(store)
+    again = Command("study", "spec.toml", "--out", store, "--workers", "2", cwd=spec)
+    again.wait_until(lambda: blocks_done(store) >= first + 5)
+    workers = again.children()
+    elapsed = again.signal(signal.SIGINT, group=True)
+    m = SAVED.match(the_one_line(again, 130))
+    assert m and int(m.group(1)) == blocks_done(store) > first
+    assert f"resuming {store}: {first} blocks reused" in again.stderr
+    assert elapsed < 8, f"took {elapsed:.1f} s to exit"
+    assert not any(alive(p) for p in workers)
+
+
+def test_simulate_sigint_and_sigterm(tmp_path):
+    args = ("simulate", "--sigma", "0.343", "--impacts", "2000000", "--out", "run.nc")
+    for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+        cmd = Command(*args, cwd=tmp_path)
+        # the plan line is printed just before the run starts
+        cmd.wait_until(lambda c=cmd: any(line.startswith("simulate") for line in c.err))
+        time.sleep(1.0)
+        cmd.signal(sig)
+        assert the_one_line(cmd, code) == "interrupted: nothing saved"
+        assert list(tmp_path.iterdir()) == []  # no half-written file
+
+
+def test_reproduce_resumes_per_figure_and_writes_the_report_last(tmp_path):
+    out = tmp_path / "rep"
+    cmd = Command("reproduce", "--quick", "--out", out, cwd=tmp_path, umask=0o027)
+    cmd.wait_until(lambda: (out / "fig5.nc").exists(), timeout=120)
+    cmd.signal(signal.SIGINT)
+    line = the_one_line(cmd, 130)
+    m = re.match(r"interrupted: (\d+)/10 figures saved in (\S+) \(([\d, ]+)\), the report is "
+                 r"written last; run the same command to resume$", line)
+    assert m and m.group(2) == str(out), line
+    saved = m.group(3).split(", ")
+    assert {"2", "3", "4", "5"} <= set(saved)
+    assert not (out / "report.md").exists()
+
+    again = Command("reproduce", "--quick", "--out", out, cwd=tmp_path, umask=0o027)
+    again.proc.wait(timeout=300)
+    for t in again._readers:
+        t.join(timeout=10)
+    assert again.proc.returncode == 0, again.stderr
+    log = again.stderr
+    for n in saved:
+        assert f"figure {n}: inputs unchanged, files reused" in log
+    for n in set(map(str, range(2, 12))) - set(saved):
+        assert f"figure {n}: inputs unchanged" not in log
+    assert log.index("statements of the paper") > log.index("figure 11")
+    report = (out / "report.md").read_text()
+    assert all(f"fig{n}.png" in report for n in range(2, 12))
+    assert stat.S_IMODE((out / "report.md").stat().st_mode) == 0o640
