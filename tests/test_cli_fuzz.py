@@ -15,11 +15,13 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import os
 
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from tunedimpact.cli import main
+from tunedimpact.study import MAX_AXIS
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                       HealthCheck.too_slow])
@@ -133,6 +135,15 @@ def _as_float(text: str) -> float:
         return math.nan
 
 
+def _starts_cluster(text: str) -> bool:
+    """``--workers text`` would start an embedded Dask cluster (0 or 2 and more workers)."""
+    try:
+        n = int(text)
+    except ValueError:
+        return False
+    return n == 0 or 2 <= n <= 4 * (os.cpu_count() or 1)
+
+
 def _is_valid_float(text: str, lo: float, hi: float) -> bool:
     """``text`` is a finite number in (lo, hi) (a value that would run, and maybe long)."""
     v = _as_float(text)
@@ -209,15 +220,18 @@ TOML_VALUE = st.one_of(
         else repr(x)),
     st.sampled_from(['"abc"', "true", "[]", "{}", '""', "[1, 2]", '"3 in"', "0", "-1"]),
 )
-#: A valid axis length is kept to ≤ 12 points: a larger grid is a real (long) study.
-NUM = st.one_of(st.integers(min_value=1, max_value=12).map(str), TOML_VALUE)
+#: A valid axis length is kept to ≤ 12 points: a larger grid is a real (long) study, and
+#: past MAX_AXIS it must be refused at once.
+NUM = st.one_of(st.integers(min_value=1, max_value=12).map(str),
+                TOML_VALUE.filter(lambda s: not (s.isdigit() and 12 < int(s) <= MAX_AXIS)))
 
 
 @settings(max_examples=25, **SETTINGS)
 @given(start=TOML_VALUE, stop=TOML_VALUE, num=NUM, num2=NUM, block=TOML_VALUE,
        which=st.sampled_from(["start", "stop", "num", "num2", "block", "all"]),
        workers=st.one_of(st.just("1"), st.integers(max_value=-1).map(str),
-                         st.integers(min_value=10**6, max_value=10**30).map(str), GARBAGE),
+                         st.integers(min_value=10**6, max_value=10**30).map(str),
+                         GARBAGE.filter(lambda s: not _starts_cluster(s))),
        fuzz_workers=st.booleans(), as_json=st.booleans())
 def test_fuzz_study_spec(tmp_path, start, stop, num, num2, block, which, workers,
                          fuzz_workers, as_json):

@@ -414,3 +414,25 @@ def test_peak_response_of_the_paper_structure_equals_its_parameters():
     with pytest.raises(ParameterError, match="structure"):
         peak_response(paper_blade(p).replace(stops=Stops(1, -1.0, 1.0, restitution=0.9)),
                       [0.01], sig)
+
+
+def test_saltation_matrix_takes_parameters_structure_or_system():
+    p = FIG8.replace(damping=(0.01, 0.02), impact_law="pivot")
+    s = paper_blade(p)
+    fm = FlightModel.build(s.at(0.34))
+    sm = np.array([[0.3, 1.0, 0.2, 0.7], [-0.1, -1.0, 0.4, -0.5]])
+    want = orbits.saltation_matrix(fm, None, [1.0, 2.5], sm)
+    for who in (p, s, s.at(0.34)):
+        np.testing.assert_array_equal(orbits.saltation_matrix(fm, who, [1.0, 2.5], sm), want)
+    # S carries the flow direction before the impact to the one after it, S F⁻ = F⁺, and
+    # acts as the reset R on perturbations inside the impact surface (δz_j = 0)
+    sys_ = s.at(0.34)
+    rmat = np.eye(4) - (1 + p.restitution) * np.outer([0, 0, *sys_.direction], np.eye(4)[3])
+    bvec = np.concatenate([[0, 0], np.linalg.solve(sys_.mass, sys_.force)])
+    for t, m_, salt in zip([1.0, 2.5], sm, want, strict=True):
+        field = lambda st, t=t: fm.a @ st + bvec * np.cos(fm.omega * t + sys_.phase)
+        np.testing.assert_allclose(salt @ field(m_), field(rmat @ m_), rtol=1e-13, atol=1e-14)
+        tangent = np.array([0.3, 0.0, -0.2, 0.5])
+        np.testing.assert_allclose(salt @ tangent, rmat @ tangent, rtol=1e-14, atol=1e-15)
+    with pytest.raises(ParameterError, match="restitution"):
+        orbits.saltation_matrix(fm, p.replace(restitution=0.3), 1.0, sm[0])

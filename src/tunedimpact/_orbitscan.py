@@ -26,7 +26,6 @@ from .flight import (
     EXIT_STEPS,
     EXIT_STICK,
     MAX_STEPS,
-    ExpSum,
     first_crossing_kernel,
 )
 
@@ -77,8 +76,8 @@ def stationary_points(dq, lam, pq, omega, t0, t1, max_zeros, times):
         guard += 1
         lo = 0.0 if sign > 0 else -np.inf
         hi = np.inf if sign > 0 else 0.0
-        tc, code, _steps = first_crossing_kernel(ExpSum(d, lam, pq, omega, 0.0, t), t1, lo, hi,
-                                                 depart, MAX_STEPS)
+        tc, code, _steps = first_crossing_kernel(d, lam, pq, omega, 0.0, t, t1, lo, hi, depart,
+                                                 MAX_STEPS)
         if code == EXIT_NONE or code == EXIT_STEPS:
             break
         if code == EXIT_STICK or (tc <= t and depart != 0):
@@ -110,7 +109,7 @@ def _no_interior_crossing(d, lam, p, omega, a, b, depart, arrive):
         b2 += abs(d[k]) * abs(lam[k]) ** 2
     h = abs(v) / b2 if b2 > 0.0 else 0.0
     tmax = b - min(h, 0.5 * (b - a))
-    _tc, code, _steps = first_crossing_kernel(ExpSum(d, lam, p, omega, 0.0, a), tmax, -1.0, 1.0,
+    _tc, code, _steps = first_crossing_kernel(d, lam, p, omega, 0.0, a, tmax, -1.0, 1.0,
                                               depart, MAX_STEPS)
     return code == EXIT_NONE
 

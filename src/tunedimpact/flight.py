@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -90,37 +89,6 @@ EXIT_STICK = 2  # started at a stop and cannot leave it (caller should hold)
 EXIT_STEPS = 3  # step limit reached (never expected; reported, not hidden)
 
 MAX_STEPS = 200_000
-
-
-class ExpSum(NamedTuple):
-    """An exponential-trigonometric sum as the numba kernels take it (a kernel record).
-
-    q(τ) = Re Σ_k d_k e^{λ_k(τ−τ₀)} + Re(p e^{iωτ}) + c. A typed ``NamedTuple``: numba
-    passes it as a tuple of its fields (no boxing, no indirection), so a kernel reads
-    ``q.lam`` at the cost of a positional argument.
-
-    Attributes
-    ----------
-    d : ndarray, complex, shape (K,)
-        Coefficients d_k, referred to ``t0``.
-    lam : ndarray, complex, shape (K,)
-        Exponents λ_k (Re λ ≤ 0).
-    p : complex
-        Harmonic coefficient.
-    omega : float
-        Forcing frequency ω > 0.
-    c : float
-        Constant term.
-    t0 : float
-        Reference time τ₀ of ``d`` (the crossing search starts there).
-    """
-
-    d: np.ndarray
-    lam: np.ndarray
-    p: complex
-    omega: float
-    c: float
-    t0: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -492,19 +460,18 @@ def _eval(d, lam, p, omega, c, t0, t, order):
 
 
 @nb.njit(cache=True, inline="always")
-def _value_rate(q, t):
-    """q(t) and q′(t) of the sum ``q`` (an :class:`ExpSum`)."""
-    d, lam = q.d, q.lam
-    acc = q.c
+def _value_rate(d, lam, p, omega, c, t0, t):
+    """q(t) and q′(t)."""
+    acc = c
     acc1 = 0.0
-    dt = t - q.t0
+    dt = t - t0
     for k in range(d.shape[0]):
         z = d[k] * np.exp(lam[k] * dt)
         acc += z.real
         acc1 += (lam[k] * z).real
-    zp = q.p * np.exp(1j * q.omega * t)
+    zp = p * np.exp(1j * omega * t)
     acc += zp.real
-    acc1 -= q.omega * zp.imag
+    acc1 -= omega * zp.imag
     return acc, acc1
 
 
@@ -742,9 +709,8 @@ def _monotone_bracket(der, bm, target, sgn, gtol, dtol, hmax, work):
 
 
 @nb.njit(cache=True)
-def _newton_in_bracket(q, stop, sg, a, b, x, gtol, b2):
-    """The single crossing of ``stop`` by the sum ``q`` in a certified monotone bracket
-    [a, b], from x.
+def _newton_in_bracket(d, lam, p, omega, c, t0, stop, sg, a, b, x, gtol, b2):
+    """The single crossing of ``stop`` in a certified monotone bracket [a, b], from x.
 
     Newton's method on the exact closed form, kept inside the bracket (bisection if a step
     leaves it); sg·(q − stop) < 0 left of the crossing. Ends when the gap is at its
@@ -754,7 +720,7 @@ def _newton_in_bracket(q, stop, sg, a, b, x, gtol, b2):
     ev = 0
     for _ in range(8):
         ev += 1
-        qx, qx1 = _value_rate(q, x)
+        qx, qx1 = _value_rate(d, lam, p, omega, c, t0, x)
         fx = sg * (qx - stop)
         if fx < 0.0:
             a = x
@@ -792,15 +758,22 @@ def _newton(g, rate, gtol, b2):
 
 
 @nb.njit(cache=True)
-def first_crossing_kernel(qsum, tmax, lo, hi, depart, max_steps):
-    """First τ in (t0, tmax] where the sum q(τ) reaches ``lo`` or ``hi``.
+def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_steps):
+    """First τ in (t0, tmax] where q(τ) reaches ``lo`` or ``hi``.
 
     Parameters
     ----------
-    qsum : ExpSum
-        The sum q searched (see module docstring); the search starts at its ``t0``.
-    tmax : float
-        End of the search window.
+    d : complex array (K,)
+        Exponential coefficients of q (see module docstring).
+    lam : complex array (K,)
+        Exponents.
+    p : complex
+        Harmonic coefficient; q contains Re(p e^{iωτ}).
+    omega : float
+    c : float
+        Constant term.
+    t0, tmax : float
+        Search window.
     lo, hi : float
         Bounds (±inf allowed).
     depart : int
@@ -816,9 +789,6 @@ def first_crossing_kernel(qsum, tmax, lo, hi, depart, max_steps):
     steps : int
         Number of steps taken (work measure).
     """
-    # Local names for the fields: the step loop below is the hot path and reads like the
-    # formulas of the module docstring.
-    d, lam, p, omega, c, t0 = qsum.d, qsum.lam, qsum.p, qsum.omega, qsum.c, qsum.t0
     pabs = abs(p)
     has_hi = hi < np.inf
     has_lo = lo > -np.inf
@@ -995,7 +965,8 @@ def first_crossing_kernel(qsum, tmax, lo, hi, depart, max_steps):
                 hs, hc = _monotone_bracket(der, bm, stop - c, sg, gtol,
                                            1e-13 + 8e-16 * m1, tmax - t, work)
                 if hc > 0.0:
-                    x, ev = _newton_in_bracket(qsum, stop, sg, t, t + hc, t + hs, gtol, b2)
+                    x, ev = _newton_in_bracket(d, lam, p, omega, c, t0, stop, sg, t, t + hc,
+                                               t + hs, gtol, b2)
                     steps += ev
                     return x, (EXIT_UPPER if sg > 0.0 else EXIT_LOWER), steps
         # The order-M Taylor enclosure q ∈ P_{M−1} ± B_M s^M/M!, certified on [t, t+H] by
@@ -1064,8 +1035,9 @@ def first_crossing(
     -------
     Crossing
     """
-    q = ExpSum(np.asarray(d, dtype=np.complex128), np.asarray(lam, dtype=np.complex128),
-               complex(p), float(omega), float(c), float(t0))
-    t, code, steps = first_crossing_kernel(q, float(t_max), float(lower), float(upper),
-                                           int(depart), MAX_STEPS)
+    t, code, steps = first_crossing_kernel(
+        np.asarray(d, dtype=np.complex128), np.asarray(lam, dtype=np.complex128), complex(p),
+        float(omega), float(c), float(t0), float(t_max), float(lower), float(upper), int(depart),
+        MAX_STEPS,
+    )
     return Crossing(float(t), int(code), int(steps))

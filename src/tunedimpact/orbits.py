@@ -1247,10 +1247,10 @@ def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
     flight_model : tunedimpact.flight.FlightModel
         The flight of the system at the rotor speed (A, b, ω, phase, and the impact law of
         its :class:`~tunedimpact.flight.LinearSystem`, which defines R).
-    params : Parameters, Structure or None
-        What the flight model was built from (the paper's parameters, e.g. with
-        ``paper_blade(p).at(σ)``, or a structure); its restitution must be the flight
-        model's. None: the flight model's system alone.
+    params : Parameters, Structure, LinearSystem or None
+        What the flight model was built from (the paper's parameters, a structure, or the
+        structure at σ, ``structure.at(σ)``); its restitution must be the flight model's.
+        None: the flight model's system alone.
     t : float or array_like
         Impact time(s) τ, shape () or (k,).
     s_minus : array_like

@@ -51,6 +51,7 @@ __all__ = [
     "hold_interrupts",
     "image_metadata",
     "install_signal_handlers",
+    "interrupt_caught",
     "interrupt_pending",
     "read_manifest",
     "remove_store",
@@ -123,16 +124,40 @@ class Interrupted(KeyboardInterrupt):
 # -- interrupts --------------------------------------------------------------------------
 _hold_depth = 0
 _pending: int | None = None  # exit code of a signal that arrived while held
+_unhandled = 0  # signals raised as Interrupted and not yet caught by our code
+_RESEND_S = 0.5
 
 
 def _on_signal(signum, _frame) -> None:
-    global _pending
+    global _pending, _unhandled
     code = 128 + int(signum)
     if _hold_depth > 0:
         if _pending is None:
             _pending = code
         return
+    # The exception may land in a finalizer or weakref callback, where Python prints it
+    # ("Exception ignored in ...") and goes on: unless our code has caught it by then, the
+    # signal is sent again.
+    _unhandled += 1
+    timer = threading.Timer(_RESEND_S, _resend, args=(int(signum), _unhandled))
+    timer.daemon = True
+    timer.start()
     raise Interrupted(code=code)
+
+
+def _resend(signum: int, token: int) -> None:
+    if _unhandled == token:
+        os.kill(os.getpid(), signum)
+
+
+def interrupt_caught() -> None:
+    """Say that an :class:`Interrupted` reached code that handles it (no resend needed).
+
+    Called where an interrupt is turned into its message: the study and ``reproduce`` loops
+    and the CLI's entry point.
+    """
+    global _unhandled
+    _unhandled = 0
 
 
 def install_signal_handlers() -> Callable[[], None]:
@@ -147,11 +172,23 @@ def install_signal_handlers() -> Callable[[], None]:
     """
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
+    import sys
+
     previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    hook = sys.unraisablehook
+
+    def quiet_hook(unraisable) -> None:
+        # an interrupt that landed in a finalizer: it is sent again, so no traceback here
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            hook(unraisable)
+
+    sys.unraisablehook = quiet_hook
 
     def restore() -> None:
+        interrupt_caught()  # no resend once these handlers are gone
         for s, h in previous.items():
             signal.signal(s, h)
+        sys.unraisablehook = hook
 
     return restore
 

@@ -551,7 +551,13 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
         On SIGINT/SIGTERM; its ``detail`` says which figures are saved.
     """
     from .figures import FIGURES, make_figure
-    from .outputs import Interrupted, check_folder, read_manifest, write_manifest
+    from .outputs import (
+        Interrupted,
+        check_folder,
+        interrupt_caught,
+        read_manifest,
+        write_manifest,
+    )
 
     t0 = time.perf_counter()
     numbers = sorted(FIGURES, key=int)
@@ -598,6 +604,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
         written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0,
                                               quick=quick))
     except KeyboardInterrupt as exc:
+        interrupt_caught()
         which = f" ({', '.join(saved)})" if saved else ""
         raise Interrupted(
             f"{len(saved)}/{len(numbers)} figures saved in {out}{which}, the report is written "

@@ -50,7 +50,6 @@ from .flight import (
     EXIT_STICK,
     EXIT_UPPER,
     MAX_STEPS,
-    ExpSum,
     FlightModel,
     HeldModel,
     LinearSystem,
@@ -255,8 +254,6 @@ class HeldRecord(NamedTuple):
         The reduced motion (empty for N = 1).
     keep : ndarray of int64, shape (N − 1,)
         The coordinates that stay free.
-    position : float
-        The stop z_j is held at.
     force_row : ndarray, shape (2N − 2,)
     force_harmonic : complex
     force_constant : float
@@ -271,7 +268,6 @@ class HeldRecord(NamedTuple):
 
     flight: FlightRecord
     keep: np.ndarray
-    position: float
     force_row: np.ndarray
     force_harmonic: complex
     force_constant: float
@@ -403,10 +399,10 @@ def _kernel_records(system, fm, hu, hl) -> ModelRecord:
     omega = float(fm.omega)
     row_v = np.ascontiguousarray(row_v, dtype=complex)
 
-    def held(sc, fc, c, position):
+    def held(sc, fc, c):
         # Both stops share the reduced dynamics; only the constant parts differ.
         return HeldRecord(FlightRecord(lam_r, v_r, vi_r, s_r, sc, omega, half_r, half_rw),
-                          keep, position, row, fh, fc, row_v, complex(p_f), c)
+                          keep, row, fh, fc, row_v, complex(p_f), c)
 
     return ModelRecord(
         flight=FlightRecord(fm.lam.astype(complex), fm.vec.astype(complex),
@@ -414,8 +410,8 @@ def _kernel_records(system, fm, hu, hl) -> ModelRecord:
                             fm.constant.astype(float), omega, half, half_w),
         stops=StopRecord(int(system.stop), float(system.lower), float(system.upper),
                          float(system.restitution), system.direction.astype(float)),
-        held_upper=held(sc_up, fc_up, c_up, float(system.upper)),
-        held_lower=held(sc_lo, fc_lo, c_lo, float(system.lower)),
+        held_upper=held(sc_up, fc_up, c_up),
+        held_lower=held(sc_lo, fc_lo, c_lo),
     )
 
 
@@ -455,15 +451,13 @@ def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # numba kernels
 # ---------------------------------------------------------------------------------------
 @nb.njit(cache=True)
-def _coeffs(fl, t, s, w):
-    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight ``fl`` (a
-    :class:`FlightRecord`) through (t, s).
+def _coeffs(vinv, harm, const, omega, t, s, half, w):
+    """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight through (t, s).
 
-    Only the entries ``fl.half`` are computed: the others are their complex conjugates and
+    Only the entries ``half`` are computed: the others are their complex conjugates and
     are never read (see :func:`_conjugate_halves`).
     """
-    vinv, harm, const, half = fl.vec_inv, fl.harmonic, fl.constant, fl.half
-    ph = np.exp(1j * fl.omega * t)
+    ph = np.exp(1j * omega * t)
     n2 = s.shape[0]
     for kh in range(half.shape[0]):
         k = half[kh]
@@ -474,14 +468,11 @@ def _coeffs(fl, t, s, w):
 
 
 @nb.njit(cache=True)
-def _state_at(fl, t0, w, t, out):
-    """out = s(t) of the flight ``fl`` with coefficients w referred to t0 (one term per
-    pair)."""
-    lam, vec, harm, const = fl.lam, fl.vec, fl.harmonic, fl.constant
-    half, half_w = fl.half, fl.half_weight
+def _state_at(lam, vec, harm, const, omega, t0, w, t, half, half_w, out):
+    """out = s(t) of the flight with coefficients w referred to t0 (one term per pair)."""
     n2 = out.shape[0]
     dt = t - t0
-    ph = np.exp(1j * fl.omega * t)
+    ph = np.exp(1j * omega * t)
     for i in range(n2):
         out[i] = (harm[i] * ph).real + const[i]
     for kh in range(half.shape[0]):
@@ -500,12 +491,9 @@ def _reduce(s, keep, n, r):
 
 
 @nb.njit(cache=True, inline="always")
-def _onto_stop(src, dst, stops, stop_val):
+def _onto_stop(src, dst, n, j, u, stop_val):
     """dst = src placed on the stop at rest relative to it: the residual stop-coordinate
     velocity is removed along the impact direction u (a plastic, momentum-consistent impact)."""
-    u = stops.direction
-    n = u.shape[0]
-    j = stops.index
     vj = src[n + j]
     for i in range(2 * n):
         dst[i] = src[i]
@@ -516,11 +504,11 @@ def _onto_stop(src, dst, stops, stop_val):
 
 
 @nb.njit(cache=True, inline="always")
-def _log_segment(segments, n_seg, t, mode, s):
+def _log_segment(seg_t, seg_mode, seg_s, n_seg, t, mode, s):
     """Record the start of a new piece of motion; returns the new segment count."""
-    segments.time[n_seg] = t
-    segments.mode[n_seg] = mode
-    segments.state[n_seg, :] = s
+    seg_t[n_seg] = t
+    seg_mode[n_seg] = mode
+    seg_s[n_seg, :] = s
     return n_seg + 1
 
 
@@ -535,10 +523,9 @@ def _expand(r, keep, n, j, value, s):
 
 
 @nb.njit(cache=True)
-def _held_force(held, omega, t, r):
-    """F_c at time t for the reduced state r (Appendix, Eq. 17) at the stop of ``held``."""
-    row = held.force_row
-    acc = (held.force_harmonic * np.exp(1j * omega * t)).real + held.force_constant
+def _held_force(row, fh, fc, omega, t, r):
+    """F_c at time t for the reduced state r (Appendix, Eq. 17)."""
+    acc = (fh * np.exp(1j * omega * t)).real + fc
     for i in range(r.shape[0]):
         acc += row[i] * r[i]
     return acc
@@ -560,32 +547,41 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
     near τ ~ 10⁶ an absolute time carries only ~1e-10 of resolution, and snapping the
     stop coordinate at such a time would leak energy systematically.
     """
+    # The records, read once into the names of the formulas: the loop below runs on local
+    # arrays and the helpers take arrays (a record field read inside a loop, or a record
+    # unpacked by a helper per event, costs numba a reference-count round trip per array).
     model = _model_view(model)
     limits = Limits(*limits)
     impacts = ImpactLog(*impacts)
     segments = SegmentLog(*segments)
-    fl = model.flight
-    lam, vec, harm, const, omega = fl.lam, fl.vec, fl.harmonic, fl.constant, fl.omega
-    half, half_w = fl.half, fl.half_weight
-    stops = model.stops
+    fl, stops, hu, hl = model.flight, model.stops, model.held_upper, model.held_lower
+    lam, vec, vinv, harm, const = fl.lam, fl.vec, fl.vec_inv, fl.harmonic, fl.constant
+    omega, half, half_w = fl.omega, fl.half, fl.half_weight
     j, lo, hi, e, u = stops.index, stops.lower, stops.upper, stops.restitution, stops.direction
-    # The reduced flight (exponents, pairing) is the same at both stops.
-    flr = model.held_upper.flight
-    half_r = flr.half
-    stick_velocity = limits.stick_velocity
-    max_impacts = limits.max_impacts
-    max_steps = limits.max_steps
-    imp_t = impacts.time
+    # Both stops share the reduced dynamics and F_c's row; the constant parts are their own.
+    flr = hu.flight
+    lam_r, v_r, vi_r, s_r = flr.lam, flr.vec, flr.vec_inv, flr.harmonic
+    half_r, half_rw = flr.half, flr.half_weight
+    sc_up, sc_lo = hu.flight.constant, hl.flight.constant
+    keep, row, fh, row_v, p_f = hu.keep, hu.force_row, hu.force_harmonic, hu.modal_row, \
+        hu.modal_harmonic
+    fc_up, fc_lo, c_up, c_lo = hu.force_constant, hl.force_constant, hu.modal_constant, \
+        hl.modal_constant
+    stick_velocity, t_end = limits.stick_velocity, limits.t_end
+    max_impacts, max_steps = limits.max_impacts, limits.max_steps
+    imp_t, imp_stop, imp_z = impacts.time, impacts.stop, impacts.position
+    imp_vb, imp_va = impacts.velocity_before, impacts.velocity_after
+    seg_t, seg_mode, seg_s = segments.time, segments.mode, segments.state
     n = u.shape[0]
     n2 = 2 * n
-    m2 = flr.lam.shape[0]
+    m2 = lam_r.shape[0]
     window = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t_shift = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t = clock[0]
     mode = int(clock[1])
     depart = int(clock[2])
     toff = clock[3]
-    t_end = limits.t_end - toff
+    t_end = t_end - toff
     w = np.empty(n2, np.complex128)
     nh = half.shape[0]
     nhr = half_r.shape[0]
@@ -597,7 +593,7 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
     dr = np.empty(nhr, np.complex128)
     lam_rh = np.empty(nhr, np.complex128)
     for k in range(nhr):
-        lam_rh[k] = flr.lam[half_r[k]]
+        lam_rh[k] = lam_r[half_r[k]]
     r = np.empty(m2)
     r2 = np.empty(m2)
     s2 = np.empty(n2)
@@ -607,7 +603,7 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
     stall = 0
     t_last = -np.inf
     cap_imp = imp_t.shape[0]
-    cap_seg = segments.time.shape[0]
+    cap_seg = seg_t.shape[0]
     reason = _R_TEND
     while True:
         if n_imp >= max_impacts:
@@ -632,27 +628,27 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
             t_last -= t_shift
         if mode == 0:
             # ---- free flight ----------------------------------------------------------
-            _coeffs(fl, t, s, w)
+            _coeffs(vinv, harm, const, omega, t, s, half, w)
             for k in range(nh):
                 d[k] = half_w[k] * vec[j, half[k]] * w[half[k]]
             # A finite search window keeps the growth allowance of the derivative bound
             # (for round-off-positive Re λ) finite; reaching it just restarts the flight.
             t_win = min(t_end, t + window)
             tc, code, st = first_crossing_kernel(
-                ExpSum(d, lam_h, harm[j], omega, const[j], t), t_win, lo, hi, depart, MAX_STEPS
+                d, lam_h, harm[j], omega, const[j], t, t_win, lo, hi, depart, MAX_STEPS
             )
             steps += st + 1
             if code == EXIT_STICK:
                 # At a stop, at rest relative to it, and pushed onto it: hold.
-                _onto_stop(s, s, stops, hi if depart == 1 else lo)
+                _onto_stop(s, s, n, j, u, hi if depart == 1 else lo)
                 mode = depart
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
                 continue
             tc = max(tc, t)
-            _state_at(fl, t, w, tc, s2)
+            _state_at(lam, vec, harm, const, omega, t, w, tc, half, half_w, s2)
             if code == EXIT_NONE and tc >= t_end:
                 s[:] = s2
                 t = tc
@@ -673,27 +669,27 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
                 # above ``stick_velocity``). The rest of the chatter sequence is
                 # unresolvable too: end it by holding, as for small rebounds. (Recording a
                 # zero-impulse "impact" here and departing again repeats forever.)
-                _onto_stop(s2, s, stops, stop_val)
+                _onto_stop(s2, s, n, j, u, stop_val)
                 t = tc
                 mode = side
                 depart = 0
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
                 continue
             imp_t[n_imp] = tc + toff
-            impacts.stop[n_imp] = side
+            imp_stop[n_imp] = side
             s2[j] = stop_val
             for i in range(n):
-                impacts.position[n_imp, i] = s2[i]
-                impacts.velocity_before[n_imp, i] = s2[n + i]
+                imp_z[n_imp, i] = s2[i]
+                imp_vb[n_imp, i] = s2[n + i]
             # Only an approaching velocity gives an impulse (a graze found with the
             # velocity already reversed by round-off is a zero-velocity contact).
             vin = max(vj, 0.0) if side == 1 else min(vj, 0.0)
             for i in range(n):
                 s2[n + i] -= (1.0 + e) * vin * u[i]
             for i in range(n):
-                impacts.velocity_after[n_imp, i] = s2[n + i]
+                imp_va[n_imp, i] = s2[n + i]
             n_imp += 1
             stall = stall + 1 if tc == t_last else 0
             t_last = tc
@@ -703,27 +699,25 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
             vj_after = s[n + j]
             if abs(vj_after) <= stick_velocity:
                 # End of a chatter sequence? Hold if F_c pushes the absorber onto the stop.
-                held = model.held_upper if side == 1 else model.held_lower
-                _onto_stop(s, s2, stops, s[j])
-                _reduce(s2, held.keep, n, r)
-                fc = _held_force(held, omega, t, r)
+                _onto_stop(s, s2, n, j, u, s[j])
+                _reduce(s2, keep, n, r)
+                fc = _held_force(row, fh, fc_up if side == 1 else fc_lo, omega, t, r)
                 if side * fc <= 0.0:
                     s[:] = s2
                     mode = side
                     depart = 0
-            n_seg = _log_segment(segments, n_seg, t + toff, mode, s)
+            n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
         else:
             # ---- held at a stop: follow F_c until it reaches 0 ------------------------
             side = mode
-            held = model.held_upper if side == 1 else model.held_lower
             stop_val = hi if side == 1 else lo
-            p_f = held.modal_harmonic
-            cf = held.modal_constant
-            _reduce(s, held.keep, n, r)
+            sc = sc_up if side == 1 else sc_lo
+            cf = c_up if side == 1 else c_lo
+            _reduce(s, keep, n, r)
             if m2 > 0:
-                _coeffs(held.flight, t, r, wr)
+                _coeffs(vi_r, s_r, sc, omega, t, r, half_r, wr)
             for k in range(nhr):
-                dr[k] = held.flight.half_weight[k] * held.modal_row[half_r[k]] * wr[half_r[k]]
+                dr[k] = half_rw[k] * row_v[half_r[k]] * wr[half_r[k]]
             fnow = (p_f * np.exp(1j * omega * t)).real + cf
             mag = abs(p_f) + abs(cf)
             for k in range(nhr):
@@ -746,14 +740,13 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
                     lev = 2.0 * tol_f * side
                     dep = 0
                 t_win = min(t_end, t + window)
-                fsum = ExpSum(dr, lam_rh, p_f, omega, cf, t)
                 if side == 1:
                     tc, code, st = first_crossing_kernel(
-                        fsum, t_win, -np.inf, lev, dep, MAX_STEPS
+                        dr, lam_rh, p_f, omega, cf, t, t_win, -np.inf, lev, dep, MAX_STEPS
                     )
                 else:
                     tc, code, st = first_crossing_kernel(
-                        fsum, t_win, lev, np.inf, dep, MAX_STEPS
+                        dr, lam_rh, p_f, omega, cf, t, t_win, lev, np.inf, dep, MAX_STEPS
                     )
                 steps += st + 1
                 tc = max(tc, t)
@@ -764,15 +757,15 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
                 elif code == EXIT_UPPER or code == EXIT_LOWER:
                     release = True
             if m2 > 0:
-                _state_at(held.flight, t, wr, tc, r2)
-            _expand(r2, held.keep, n, j, stop_val, s)
+                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, half_r, half_rw, r2)
+            _expand(r2, keep, n, j, stop_val, s)
             t = tc
             if release:
                 mode = 0
                 depart = side
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(segments, n_seg, t + toff, 0, s)
+                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, 0, s)
             elif t >= t_end:
                 reason = _R_TEND
                 break
@@ -790,13 +783,21 @@ def _dense_kernel(model, times, segments, out):
     ``model`` is a :class:`ModelRecord`, ``segments`` a :class:`SegmentLog` (each passed as
     ``_plain(record)``); ``out`` has shape (len(times), 2N).
     """
+    # Read once, as in _run_kernel.
     model = _model_view(model)
     segments = SegmentLog(*segments)
     seg_t, seg_mode, seg_s = segments.time, segments.mode, segments.state
-    j = model.stops.index
+    fl, hu, hl = model.flight, model.held_upper, model.held_lower
+    lam, vec, vinv, harm, const = fl.lam, fl.vec, fl.vec_inv, fl.harmonic, fl.constant
+    omega, half, half_w = fl.omega, fl.half, fl.half_weight
+    j, lo, hi = model.stops.index, model.stops.lower, model.stops.upper
+    flr = hu.flight
+    lam_r, v_r, vi_r, s_r = flr.lam, flr.vec, flr.vec_inv, flr.harmonic
+    half_r, half_rw = flr.half, flr.half_weight
+    sc_up, sc_lo, keep = hu.flight.constant, hl.flight.constant, hu.keep
     n2 = seg_s.shape[1]
     n = n2 // 2
-    m2 = model.held_upper.flight.lam.shape[0]
+    m2 = lam_r.shape[0]
     w = np.empty(n2, np.complex128)
     wr = np.empty(m2, np.complex128)
     r = np.empty(m2)
@@ -813,18 +814,18 @@ def _dense_kernel(model, times, segments, out):
             cur = k
             row_s[:] = seg_s[k, :]
             if seg_mode[k] == 0:
-                _coeffs(model.flight, seg_t[k], row_s, w)
+                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w)
             elif m2 > 0:
-                held = model.held_upper if seg_mode[k] == 1 else model.held_lower
-                _reduce(row_s, held.keep, n, r)
-                _coeffs(held.flight, seg_t[k], r, wr)
+                _reduce(row_s, keep, n, r)
+                _coeffs(vi_r, s_r, sc_up if seg_mode[k] == 1 else sc_lo, omega, seg_t[k], r, half_r,
+                        wr)
         if seg_mode[k] == 0:
-            _state_at(model.flight, seg_t[k], w, t, out[i])
+            _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, half, half_w, out[i])
         else:
-            held = model.held_upper if seg_mode[k] == 1 else model.held_lower
+            sc = sc_up if seg_mode[k] == 1 else sc_lo
             if m2 > 0:
-                _state_at(held.flight, seg_t[k], wr, t, r2)
-            _expand(r2, held.keep, n, j, held.position, out[i])
+                _state_at(lam_r, v_r, s_r, sc, omega, seg_t[k], wr, t, half_r, half_rw, r2)
+            _expand(r2, keep, n, j, hi if seg_mode[k] == 1 else lo, out[i])
 
 
 # ---------------------------------------------------------------------------------------

@@ -928,7 +928,7 @@ def run_study(
         On SIGINT/SIGTERM (or a KeyboardInterrupt); its ``detail`` says how many blocks are
         saved. Running again resumes.
     """
-    from .outputs import Interrupted, check_store
+    from .outputs import Interrupted, check_store, interrupt_caught
 
     path = check_store(store, "store", overwrite=overwrite)
     target = path
@@ -945,6 +945,7 @@ def run_study(
                 target = path
             ds = open_study(path)
     except KeyboardInterrupt as exc:
+        interrupt_caught()
         nsaved, nblocks = counter
         where = str(target)
         if target != path:
@@ -1185,15 +1186,16 @@ def _wait_connected(client, n: int, timeout: float = 120.0) -> None:
                               f"{timeout:.0f} s") from None
 
 
-#: Seconds the workers of an interrupted study get to stop before they are killed: their
-#: running block is lost anyway (it is recomputed on resume), and Dask would wait up to
-#: 4 s per worker for it.
+#: Seconds after the cluster starts closing that the (frozen) workers of an interrupted study
+#: are killed: their running block is lost anyway (it is recomputed on resume), and Dask
+#: would wait up to 4 s per worker for it.
 _HURRY_S = 0.5
 
 
 def _close_cluster(cluster, client, *, hurry: bool) -> None:
     """Close the embedded cluster; after an interrupt quietly and within a few seconds."""
     import logging
+    import signal
     import threading
 
     levels = {}
@@ -1209,9 +1211,12 @@ def _close_cluster(cluster, client, *, hurry: bool) -> None:
             levels[name] = logging.getLogger(name).level
             logging.getLogger(name).setLevel(logging.CRITICAL + 1)
         pids = [getattr(w, "pid", None) for w in getattr(cluster, "workers", {}).values()]
-        # started once the client is closed, so that the nannies are closing (a nanny whose
-        # worker dies while it runs starts a new one)
-        timer = threading.Timer(_HURRY_S, _kill_children, args=([p for p in pids if p],))
+        pids = [p for p in pids if p]
+        # The workers log from their own processes (each cancelled task, the lost
+        # scheduler): frozen, they log nothing until they are killed. Killed only once the
+        # cluster is closing, since a nanny whose worker dies while it runs starts a new one.
+        _signal_children(pids, signal.SIGSTOP)
+        timer = threading.Timer(_HURRY_S, _signal_children, args=(pids, signal.SIGKILL))
         timer.daemon = True
     try:
         # After an interrupt or an error, a slow or failing shutdown must not replace the
@@ -1234,10 +1239,9 @@ def _close_cluster(cluster, client, *, hurry: bool) -> None:
             logging.getLogger(name).setLevel(level)
 
 
-def _kill_children(pids: list[int]) -> None:
-    """SIGKILL the given processes, each only while it is still a child of this process."""
-    import signal
-
+def _signal_children(pids: list[int], sig: int) -> None:
+    """Send ``sig`` to the given processes, each only while it is still a child of this
+    process (so never to a process that reused the pid of one that has exited)."""
     for pid in pids:
         try:
             status = Path(f"/proc/{pid}/status").read_text()
@@ -1247,7 +1251,7 @@ def _kill_children(pids: list[int]) -> None:
                      if line.startswith("PPid:")), None)
         if ppid == str(os.getpid()):
             with contextlib.suppress(OSError):
-                os.kill(pid, signal.SIGKILL)
+                os.kill(pid, sig)
 
 
 #: Variables the embedded cluster's workers are started without (see LOCAL_CLUSTER_CONFIG).

@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> None:
         Arguments (default: ``sys.argv[1:]``).
     """
     from ..model import ParameterError
-    from ..outputs import install_signal_handlers, saved
+    from ..outputs import install_signal_handlers, interrupt_caught, saved
 
     args = list(sys.argv[1:] if argv is None else argv)
     saved(reset=True)
@@ -109,6 +109,7 @@ def main(argv: list[str] | None = None) -> None:
 
         for s in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut this line
             signal.signal(s, signal.SIG_IGN)
+        interrupt_caught()
         print(_interrupt_line(exc), file=sys.stderr)
         raise SystemExit(getattr(exc, "code", 130)) from None
     finally:

@@ -121,7 +121,8 @@ def simulate_command(
     with Progress(
         TextColumn("simulating"), BarColumn(), TextColumn("{task.completed}/{task.total} impacts"),
         TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=True,
-        disable=total < 200_000,
+        # off a terminal the bar is never drawn, only a blank line left where it was
+        disable=total < 200_000 or not console.is_terminal,
     ) as bar:
         task = bar.add_task("run", total=total)
 
