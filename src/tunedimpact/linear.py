@@ -29,7 +29,15 @@ import numpy as np
 import xarray as xr
 
 from ._labels import cf_variable
-from .model import ParameterError, Parameters, check_range, check_sigma, damping_matrix, mass_matrix
+from .model import (
+    ParameterError,
+    Parameters,
+    check_range,
+    check_sigma,
+    check_speed_interval,
+    damping_matrix,
+    mass_matrix,
+)
 
 __all__ = [
     "campbell",
@@ -355,10 +363,7 @@ def resonance_speeds(
     >>> bool(abs(s[0] - 1 / math.sqrt(9 - 0.67)) < 1e-14)
     True
     """
-    lo = check_range("sigma_min", sigma_min, 0.0)
-    hi = float(sigma_max) if sigma_max == math.inf else check_range("sigma_max", sigma_max, 0.0)
-    if hi <= lo:
-        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    lo, hi = check_speed_interval(sigma_min, sigma_max)
     n = _order(p, order)
     big_a, big_b, _ = _coefficients(p, n)
     if p.mass_ratio == 0.0 and big_a == 0.0:
@@ -423,10 +428,7 @@ def locked_resonance_speeds(
     >>> bool(abs(s[0] - 1 / math.sqrt(9 - 0.67)) < 1e-14)
     True
     """
-    lo = check_range("sigma_min", sigma_min, 0.0)
-    hi = float(sigma_max) if sigma_max == math.inf else check_range("sigma_max", sigma_max, 0.0)
-    if hi <= lo:
-        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    lo, hi = check_speed_interval(sigma_min, sigma_max)
     n = _order(p, order)
     k0 = float(_tilde(p, np.array([0.0]))[0][0])
     k1 = float(_tilde(p, np.array([1.0]))[0][0]) - k0
@@ -568,17 +570,22 @@ def no_resonance_band(
         mid = 0.5 * (lo + hi) if math.isfinite(hi) else 2.0 * lo + 1.0
         if not resonant(mid):
             pieces.append((lo, hi))
-    pieces.sort()
+    # A lone edge point (ñ = n between two resonant ranges) is kept as a degenerate band.
+    merged = _merge_intervals(pieces)
+    if realisable:
+        floor = math.sqrt(a + d)  # ñ at γ = 1
+        merged = tuple(b for b in merged if b[1] >= floor)
+    return merged
+
+
+def _merge_intervals(pieces: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
+    """Union of closed intervals [lo, hi] (touching ones joined), sorted, as floats."""
     merged: list[list[float]] = []
-    for lo, hi in pieces:
+    for lo, hi in sorted(pieces):
         if merged and lo <= merged[-1][1]:
             merged[-1][1] = max(merged[-1][1], hi)
         else:
             merged.append([lo, hi])
-    # A lone edge point (ñ = n between two resonant ranges) is kept as a degenerate band.
-    if realisable:
-        floor = math.sqrt(a + d)  # ñ at γ = 1
-        merged = [b for b in merged if b[1] >= floor]
     return tuple((float(lo), float(hi)) for lo, hi in merged)
 
 

@@ -184,6 +184,28 @@ def check_sigma(sigma: Any, *, positive: bool = False, name: str = "sigma") -> n
     return arr
 
 
+def check_speed_interval(sigma_min: Any, sigma_max: Any) -> tuple[float, float]:
+    """Validate a search interval (σ_min, σ_max] of rotor speeds.
+
+    Parameters
+    ----------
+    sigma_min : float
+        Lower end, σ_min ≥ 0 (excluded from the interval).
+    sigma_max : float
+        Upper end, σ_min < σ_max ≤ inf (included).
+
+    Returns
+    -------
+    (float, float)
+        ``(σ_min, σ_max)`` as floats.
+    """
+    lo = check_range("sigma_min", sigma_min, 0.0)
+    hi = math.inf if sigma_max == math.inf else check_range("sigma_max", sigma_max, 0.0)
+    if hi <= lo:
+        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    return lo, hi
+
+
 @dataclasses.dataclass(frozen=True)
 class Parameters:
     """Dimensionless parameters of the blade–absorber model (paper Section 2).

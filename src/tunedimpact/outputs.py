@@ -472,6 +472,15 @@ def check_file(path: str | Path, option: str, fmt: str | None = None) -> Path:
     return path
 
 
+def _check_real_folder(path: Path, option: str, what: str) -> None:
+    """Refuse a symbolic link, or an existing file, where ``what`` (a folder) is wanted."""
+    if path.is_symlink():
+        raise OutputError(option, path, "a real folder, not a symbolic link",
+                          problem="is a symbolic link")
+    if path.exists() and not path.is_dir():
+        raise OutputError(option, path, f"{what}, not a file", problem="is a file")
+
+
 def check_folder(path: str | Path, option: str, *, own: bool = False,
                  names: list[str] | None = None) -> Path:
     """Check an output folder (of figures, of a ``reproduce`` run) before any work is done.
@@ -502,11 +511,7 @@ def check_folder(path: str | Path, option: str, *, own: bool = False,
     if own and _is_protected(path):
         raise OutputError(option, path, "a folder of its own (not '.', '~', '/', your home or "
                           "the current directory, nor a folder above them)")
-    if path.is_symlink():
-        raise OutputError(option, path, "a real folder, not a symbolic link",
-                          problem="is a symbolic link")
-    if path.exists() and not path.is_dir():
-        raise OutputError(option, path, "a folder, not a file", problem="is a file")
+    _check_real_folder(path, option, "a folder")
     _check_parent(path, option)
     if path.is_dir():
         if not _writable(path):
@@ -570,11 +575,7 @@ def check_store(path: str | Path, option: str, *, overwrite: bool = False,
     if _is_protected(path):
         raise OutputError(option, path, "a store folder of its own, e.g. results.zarr (not "
                           "'.', '~', '/', your home or the current directory)")
-    if path.is_symlink():
-        raise OutputError(option, path, "a real folder, not a symbolic link",
-                          problem="is a symbolic link")
-    if path.exists() and not path.is_dir():
-        raise OutputError(option, path, "a store folder (Zarr), not a file", problem="is a file")
+    _check_real_folder(path, option, "a store folder (Zarr)")
     _check_suffix(path, option, fmt, "store")
     _check_parent(path, option)
     if path.is_dir() and any(path.iterdir()):

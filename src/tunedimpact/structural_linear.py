@@ -53,7 +53,14 @@ import scipy.linalg
 import xarray as xr
 
 from ._labels import cf_variable
-from .model import ParameterError, check_range, check_sigma, mass_normalised_modes
+from .linear import _merge_intervals
+from .model import (
+    ParameterError,
+    check_range,
+    check_sigma,
+    check_speed_interval,
+    mass_normalised_modes,
+)
 from .structures import Structure, TuningFamily
 
 __all__ = [
@@ -381,10 +388,7 @@ def resonance_speeds(structure: Structure, sigma_min: float = 0.0, sigma_max: fl
     >>> resonance_speeds(paper_blade(Parameters())).round(6).tolist()
     [0.14324]
     """
-    lo = check_range("sigma_min", sigma_min, 0.0)
-    hi = math.inf if sigma_max == math.inf else check_range("sigma_max", sigma_max, 0.0)
-    if hi <= lo:
-        raise ParameterError("sigma_max", sigma_max, f"> sigma_min = {lo:g}")
+    lo, hi = check_speed_interval(sigma_min, sigma_max)
     n = _order(structure, order)
     g = structure.stiffness1 - n * n * structure.mass
     s = np.sqrt(_speeds_squared(structure.stiffness0, g))
@@ -550,14 +554,7 @@ def no_resonance_band(family: TuningFamily, *, order: Any = None
     for i, e in enumerate(pts):
         if min(counts[i], counts[i + 1]) == 0 or free_at(e):
             pieces.append((e, e))
-    pieces.sort()
-    merged: list[list[float]] = []
-    for lo, hi in pieces:
-        if merged and lo <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], hi)
-        else:
-            merged.append([lo, hi])
-    return tuple((float(lo), float(hi)) for lo, hi in merged)
+    return _merge_intervals(pieces)
 
 
 # -- forced response ---------------------------------------------------------------------

@@ -55,6 +55,15 @@ def register(number: str | int, title: str):
     return _reg
 
 
+def _refuse_foreign(path: Path) -> None:
+    """Never replace a file that tunedimpact did not write (see :mod:`tunedimpact.outputs`)."""
+    from ..outputs import OutputError, written_by_us
+
+    if path.exists() and not written_by_us(path):
+        raise OutputError("--out", path, "a new file or one tunedimpact wrote",
+                          problem="exists and was not written by tunedimpact")
+
+
 def write_dataset(ds: xr.Dataset, path: Path) -> Path:
     """Write ``ds`` to netCDF atomically (temporary file in the same folder, then rename).
 
@@ -77,13 +86,11 @@ def write_dataset(ds: xr.Dataset, path: Path) -> Path:
         ``path`` exists and tunedimpact did not write it.
     """
     from .. import __version__
-    from ..outputs import SIGNATURE, OutputError, atomic_path, written_by_us
+    from ..outputs import SIGNATURE, atomic_path
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists() and not written_by_us(path):
-        raise OutputError("--out", path, "a new file or one tunedimpact wrote",
-                          problem="exists and was not written by tunedimpact")
+    _refuse_foreign(path)
     signed = ds.assign_attrs(created_by=f"{SIGNATURE} {__version__}")
     with atomic_path(path) as tmp:
         signed.to_netcdf(tmp)
@@ -110,12 +117,10 @@ def save_figure(fig, path: str | Path, **kwargs) -> Path:
     tunedimpact.outputs.OutputError
         ``path`` exists and tunedimpact did not write it.
     """
-    from ..outputs import OutputError, atomic_path, image_metadata, written_by_us
+    from ..outputs import atomic_path, image_metadata
 
     path = Path(path)
-    if path.exists() and not written_by_us(path):
-        raise OutputError("--out", path, "a new file or one tunedimpact wrote",
-                          problem="exists and was not written by tunedimpact")
+    _refuse_foreign(path)
     opts = {"dpi": 150, "bbox_inches": "tight", **kwargs}
     with atomic_path(path) as tmp:
         fig.savefig(tmp, metadata=image_metadata(path), **opts)
