@@ -128,9 +128,10 @@ def test_available_memory_reads_the_machine(monkeypatch):
     assert avail is None or avail > 10_000_000
     monkeypatch.setenv("TUNEDIMPACT_MEMORY_LIMIT", "12345")
     assert budget.available_memory() == 12345
-    monkeypatch.setenv("TUNEDIMPACT_MEMORY_LIMIT", "lots")
-    with pytest.raises(budget.BudgetError, match="TUNEDIMPACT_MEMORY_LIMIT"):
-        budget.available_memory()
+    for bad in ("lots", "inf", "nan", "-5", "0"):  # each one line, never a traceback
+        monkeypatch.setenv("TUNEDIMPACT_MEMORY_LIMIT", bad)
+        with pytest.raises(budget.BudgetError, match="TUNEDIMPACT_MEMORY_LIMIT"):
+            budget.available_memory()
 
 
 def test_simulate_memory_estimate_is_honest():

@@ -42,6 +42,12 @@ def test_fig9_six_panels():
     fig = spec.plot(ds)
     assert len(fig.axes) == 6
     assert all(a.get_ylabel() == "absorber velocity ẏ [ψ₀ω₀]" for a in fig.axes)
+    # Every entry of the shared legend is told apart by its style, so a reader can tell a
+    # stable physical orbit from a stable penetrating one.
+    (legend,) = fig.legends
+    styles = [(h.get_linestyle(), matplotlib.colors.to_hex(h.get_color()))
+              for h in legend.legend_handles]
+    assert len(set(styles)) == len(styles)
     plt.close(fig)
 
 

@@ -200,3 +200,50 @@ def test_reproduce_resumes_per_figure_and_writes_the_report_last(tmp_path):
     report = (out / "report.md").read_text()
     assert all(f"fig{n}.png" in report for n in range(2, 12))
     assert stat.S_IMODE((out / "report.md").stat().st_mode) == 0o640
+
+
+def _interrupt_inside_numba(code: int):
+    """What a signal handler raising inside a Numba kernel's call back into Python gives: a
+    SystemError chained to the interrupt (seen with SIGTERM on ``study --workers 1``)."""
+    from tunedimpact.outputs import Interrupted
+
+    def raiser(*_args, **_kwargs):
+        try:
+            raise Interrupted(code=code)
+        except Interrupted as exc:
+            raise SystemError("CPUDispatcher(<function scan_flights>) returned a result "
+                              "with an exception set") from exc
+
+    return raiser
+
+
+def test_interrupt_chained_to_a_numba_systemerror_is_the_interrupt(spec, monkeypatch, capsys):
+    import importlib
+
+    from tunedimpact.cli import main
+
+    study = importlib.import_module("tunedimpact.study")
+    sim = importlib.import_module("tunedimpact.simulate")  # the package's name is the function
+
+    monkeypatch.chdir(spec)
+    monkeypatch.setattr(study, "_compute_block", _interrupt_inside_numba(143))
+    with pytest.raises(SystemExit) as info:
+        main(["study", "spec.toml", "--out", "r.zarr", "--workers", "1"])
+    err = capsys.readouterr().err
+    assert info.value.code == 143 and "Traceback" not in err and "SystemError" not in err
+    assert SAVED.match(err.strip().splitlines()[-1]), err
+
+    # any other command: the interrupt's line, not a crash
+    monkeypatch.setattr(sim, "simulate", _interrupt_inside_numba(130))
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "--impacts", "100"])
+    err = capsys.readouterr().err
+    assert info.value.code == 130 and err.strip().splitlines()[-1] == "interrupted: nothing saved"
+
+    # a SystemError that is not an interrupt is still an error
+    def broken(*_args, **_kwargs):
+        raise SystemError("a real failure")
+
+    monkeypatch.setattr(sim, "simulate", broken)
+    with pytest.raises(SystemError):
+        main(["simulate", "--impacts", "100"])

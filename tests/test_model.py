@@ -80,6 +80,22 @@ def test_valid_edge_values_accepted():
     assert Parameters(damping=0.01).damping == (0.01, 0.01)
 
 
+def test_tuning_so_small_that_the_mass_matrix_is_singular_is_refused():
+    """ñ in range but γ = (α+δ)/ñ² ~ 1e9: M was singular to working precision and the
+    orbit and modal computations failed with a LinAlgError traceback (found by the CLI
+    fuzz test, ``orbits --gamma 1023366318``)."""
+    with pytest.raises(ParameterError) as err:
+        Parameters.from_gamma(1e9)
+    assert err.value.field == "tuning" and "mass matrix" in str(err.value)
+    # the largest γ still accepted gives well-defined modes
+    p = Parameters.from_gamma(5e5)  # μ(α+γ)² = 6e9
+    omega, phi = modes(p, np.array([0.1, 0.3]))
+    m = mass_matrix(p)
+    np.testing.assert_allclose(np.swapaxes(phi, -1, -2) @ m @ phi, np.broadcast_to(np.eye(2),
+                               phi.shape), atol=1e-5)
+    assert np.all(np.isfinite(omega))
+
+
 def test_from_gamma_round_trip():
     rng = np.random.default_rng(1)
     for _ in range(20):

@@ -316,3 +316,24 @@ def test_cli_default_transient_outlasts_the_decay_of_a_lightly_damped_design(cap
     # The dwell test passes with that transient (800 would be too short); two speeds 0.001
     # apart do not resolve a resonance of half-width 0.00015, which is flagged instead.
     assert d["results"][0]["status"] == "grid_too_coarse"
+
+
+def test_plot_shows_the_locked_blade_and_the_speed_range_for_a_single_force():
+    """With one force the locked-blade reference is one point: it must still be drawn (a
+    dashed line alone shows nothing), and the title names the swept speed range."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from tunedimpact.cli.peak import plot_peaks
+
+    row = {"f": 0.005, "force_N": 0.14, "x_simulated": 0.8, "x_locked": 1.17,
+           "status": "converged"}
+    results = [{"label": "rig", "rattle_angle_deg": 6.0, "locked_damping": 0.002,
+                "results": [row], "sigma_range": [0.3194, 0.3602],
+                "rpm_range": [860.0, 970.0]}]
+    fig = plot_peaks(results)
+    (ax,) = fig.axes
+    (locked,) = [ln for ln in ax.get_lines() if ln.get_gid() == "locked:rig"]
+    assert locked.get_marker() not in ("None", "", None, " ")
+    assert locked.get_ydata()[0] == pytest.approx(1.17 * 6.0)
+    assert "860–970 rpm" in ax.get_title()

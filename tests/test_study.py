@@ -164,6 +164,24 @@ def test_grid_axis_that_the_analysis_produces_is_refused():
     assert err.value.field == "grid.force" and "[sweep]" in str(err.value)
 
 
+def test_gridded_physical_force_of_a_peak_response_study_is_refused():
+    """The swept forces are what a peak-response study computes at every grid point, so a
+    gridded tip force in newtons was silently ignored (identical results per value)."""
+    design = {
+        "blade_length": "6 in", "hub_radius": "4 in", "trough_radius": "1.031 in",
+        "ball_radius": "0.0625 in", "placement": "tip", "mass_ratio": 0.024,
+        "omega0": "282 rad/s", "modal_mass": "21.9 g", "rattle_angle": "6 deg", "order": 3,
+    }
+    spec = {
+        "analysis": "peak_response", "design": design,
+        "grid": {"force_amplitude": ["0.1 N", "0.2 N"]},
+        "sweep": {"sigma": ["900 rpm", "920 rpm"], "force": [0.004]},
+    }
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec)
+    assert err.value.field == "grid.force_amplitude" and "[sweep]" in str(err.value)
+
+
 def test_grid_over_physical_design_quantities(tmp_path):
     """A [design] base with a grid in physical units: each point converts to Parameters."""
     from tunedimpact import Parameters

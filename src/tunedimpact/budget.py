@@ -157,11 +157,13 @@ def available_memory() -> int | None:
     cap = os.environ.get("TUNEDIMPACT_MEMORY_LIMIT")
     if cap:
         try:
-            limit = int(float(cap))
-        except ValueError:
+            limit = int(float(cap))  # inf: OverflowError, nan: ValueError
+            if limit <= 0:
+                raise ValueError
+        except (ValueError, OverflowError):
             raise BudgetError(f"TUNEDIMPACT_MEMORY_LIMIT = {cap!r} is not valid: must be a "
-                              "number of bytes", "TUNEDIMPACT_MEMORY_LIMIT", cap,
-                              "a number of bytes") from None
+                              "positive, finite number of bytes", "TUNEDIMPACT_MEMORY_LIMIT",
+                              cap, "a positive, finite number of bytes") from None
         avail = limit if avail is None else min(avail, limit)
     return avail
 

@@ -47,6 +47,8 @@ IMPACT_LAWS = ("paper", "pivot")
 # but small enough that γ, M, K and the particular solutions stay finite in float64.
 _SMALL = 1e-12
 _BIG = 1e6
+#: Largest μ(α+γ)², about the condition of the mass matrix M (some 6 significant digits left).
+_MAX_MASS_CONDITION = 1e10
 
 #: The flat names of the parameters as they appear in design files, study specs, CLI options
 #: and netCDF attributes: the fields of :class:`Parameters`, with ``gamma`` as an
@@ -222,6 +224,8 @@ class Parameters:
     tuning : float
         ñ = √((α+δ)/γ), the absorber's tuning order (Eq. 8); 1e-12 ≤ ñ ≤ 1e6. The path length
         ratio γ = d/L follows from Eq. (9): γ = (α+δ)/ñ². Use :meth:`from_gamma` to give γ.
+        With μ > 0, also μ(α+γ)² ≤ 1e10 (beyond, the mass matrix is singular to working
+        precision).
     order : float, int, Fraction or str
         n, the engine order of the excitation (integer or a simple fraction such as
         ``"3/2"``); 1e-12 ≤ n ≤ 1e6.
@@ -293,6 +297,15 @@ class Parameters:
                             max(abs(kv[1]), 1e-300))))
             raise ParameterError(worst[0], worst[1],
                                  "of a size that keeps γ, M and K finite (|log10| < ~150)")
+        # M's relative determinant is 1/(1 + μ(α+γ)²): beyond this it is singular to working
+        # precision (a huge γ, i.e. a tiny ñ) and every modal computation fails.
+        if self.mass_ratio * (self.alpha + self.gamma) ** 2 > _MAX_MASS_CONDITION:
+            raise ParameterError(
+                "tuning", self.tuning,
+                f"large enough that μ(α+γ)² ≤ {_MAX_MASS_CONDITION:g} (here γ = {self.gamma:.3g}"
+                f", μ = {self.mass_ratio:g}): otherwise the mass matrix is singular to working "
+                "precision",
+            )
 
     # -- derived quantities -------------------------------------------------------------
     @property

@@ -52,6 +52,7 @@ __all__ = [
     "image_metadata",
     "install_signal_handlers",
     "interrupt_caught",
+    "interrupt_cause",
     "interrupt_pending",
     "read_manifest",
     "remove_store",
@@ -271,6 +272,33 @@ def take_interrupt() -> Interrupted | None:
         return None
     code, _pending = _pending, None
     return Interrupted(code=code)
+
+
+def interrupt_cause(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The interrupt behind ``exc``: ``exc`` itself or one it was raised from, or None.
+
+    A signal handler that raises while compiled (Numba) code calls back into Python does not
+    surface as the interrupt itself but as a ``SystemError`` ("returned a result with an
+    exception set") chained to it; such an error is the interrupt, not a failure.
+
+    Parameters
+    ----------
+    exc : BaseException or None
+        The exception caught.
+
+    Returns
+    -------
+    KeyboardInterrupt or None
+        The first :class:`KeyboardInterrupt` (an :class:`Interrupted` for SIGINT/SIGTERM)
+        along ``__cause__`` / ``__context__``.
+    """
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 # -- what was saved (for the interrupt message) ------------------------------------------

@@ -555,6 +555,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
         Interrupted,
         check_folder,
         interrupt_caught,
+        interrupt_cause,
         read_manifest,
         write_manifest,
     )
@@ -603,13 +604,17 @@ def reproduce(out_dir: str | Path, *, quick: bool = False,
         save_manifest()
         written["report"] = list(write_report(rows, out, numbers, time.perf_counter() - t0,
                                               quick=quick))
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, Exception) as exc:
+        # An interrupt landing in compiled code arrives as an error chained to it.
+        cause = interrupt_cause(exc)
+        if cause is None:
+            raise
         interrupt_caught()
         which = f" ({', '.join(saved)})" if saved else ""
         raise Interrupted(
             f"{len(saved)}/{len(numbers)} figures saved in {out}{which}, the report is written "
             "last; run the same command to resume",
-            getattr(exc, "code", 130),
+            getattr(cause, "code", 130),
         ) from None
     return written
 

@@ -506,6 +506,10 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     produced = set(an.sweep_keys) | {
         d for dims_, _shape, _attrs in an.outputs(sweep, options).values() for d in dims_
     }
+    if "force" in produced:
+        # the physical force is the swept f in newtons: gridded, it would be ignored (the
+        # sweep's forces are what is computed at every grid point)
+        produced.add("force_amplitude")
     for k in grid:
         if k in produced:
             raise SpecError(
@@ -928,7 +932,7 @@ def run_study(
         On SIGINT/SIGTERM (or a KeyboardInterrupt); its ``detail`` says how many blocks are
         saved. Running again resumes.
     """
-    from .outputs import Interrupted, check_store, interrupt_caught
+    from .outputs import Interrupted, check_store, interrupt_caught, interrupt_cause
 
     path = check_store(store, "store", overwrite=overwrite)
     target = path
@@ -944,7 +948,12 @@ def run_study(
                 _swap_in(target, path)
                 target = path
             ds = open_study(path)
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, Exception) as exc:
+        # A signal that lands while a Numba kernel calls back into Python arrives as a
+        # SystemError chained to the interrupt: that is the interrupt too.
+        cause = interrupt_cause(exc)
+        if cause is None:
+            raise
         interrupt_caught()
         nsaved, nblocks = counter
         where = str(target)
@@ -952,7 +961,7 @@ def run_study(
             where += f" (beside {path}, which is untouched)"
         raise Interrupted(
             f"{nsaved}/{nblocks} blocks saved in {where}; run the same command to resume",
-            getattr(exc, "code", 130),
+            getattr(cause, "code", 130),
         ) from None
     return ds
 

@@ -97,21 +97,26 @@ def main(argv: list[str] | None = None) -> None:
         Arguments (default: ``sys.argv[1:]``).
     """
     from ..model import ParameterError
-    from ..outputs import install_signal_handlers, interrupt_caught, saved
+    from ..outputs import install_signal_handlers, interrupt_caught, interrupt_cause, saved
 
     args = list(sys.argv[1:] if argv is None else argv)
     saved(reset=True)
     restore = install_signal_handlers()
     try:
         _main(args, ParameterError)
-    except KeyboardInterrupt as exc:  # outputs.Interrupted (SIGINT/SIGTERM) or a plain one
+    except (KeyboardInterrupt, Exception) as exc:  # outputs.Interrupted or a plain one
+        # A signal that lands while a Numba kernel calls back into Python arrives as a
+        # SystemError chained to the interrupt: that is the interrupt, not a crash.
+        cause = interrupt_cause(exc)
+        if cause is None:
+            raise
         import signal
 
         for s in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut this line
             signal.signal(s, signal.SIG_IGN)
         interrupt_caught()
-        print(_interrupt_line(exc), file=sys.stderr)
-        raise SystemExit(getattr(exc, "code", 130)) from None
+        print(_interrupt_line(cause), file=sys.stderr)
+        raise SystemExit(getattr(cause, "code", 130)) from None
     finally:
         restore()
 

@@ -418,11 +418,24 @@ def _print(results: list[dict], plot) -> None:
         console.print(f"plot written to {plot}")
 
 
+def _speed_span(results: list[dict]) -> str:
+    """The swept speed range for a plot title: in rpm where every design has one, else σ;
+    "the speed range" when the designs were swept over different ranges."""
+    rpm = [tuple(r["rpm_range"]) if r.get("rpm_range") else None for r in results]
+    sig = [tuple(r["sigma_range"]) for r in results]
+    if None not in rpm and len(set(rpm)) == 1:
+        return f"{rpm[0][0]:.4g}–{rpm[0][1]:.4g} rpm"
+    if len(set(sig)) == 1:
+        return f"σ {sig[0][0]:.4g}–{sig[0][1]:.4g}"
+    return "the speed range"
+
+
 def plot_peaks(results: list[dict]):
     """Peak versus force for one or more designs (a ``tunedimpact peak`` result).
 
     Filled markers: converged recommended peaks; open markers: simulated peaks that are
-    not converged (lower bounds or dwell-dependent); dashed: the absorber-locked blade.
+    not converged (lower bounds or dwell-dependent); dashed with crosses: the absorber-locked
+    blade. The title names the swept speed range.
     In degrees of blade angle against the tip force in N when every design is physical
     with a rattle angle, else in units of ψ₀ against f.
 
@@ -455,12 +468,15 @@ def plot_peaks(results: list[dict]):
             ax.plot(xs[~ok], sim[~ok], "o", mfc="none", color=color,
                     gid=f"not_converged:{r['label']}",
                     label=f"{r['label']}: simulated, NOT converged")
-        ax.plot(xs[order], lock[order], "--", color=color, lw=1.0, gid=f"locked:{r['label']}",
+        # Marked as well as dashed: with one force the line is a single point and would
+        # not show at all.
+        ax.plot(xs[order], lock[order], "x--", color=color, lw=1.0, gid=f"locked:{r['label']}",
                 label=f"{r['label']}: absorber locked (ζ = {r['locked_damping']:g})")
     ax.set_xlabel("tip force amplitude F₀ (N)" if physical else "force amplitude f")
     ax.set_ylabel("peak blade angle (deg)" if physical else "peak blade response x (units of ψ₀)")
     ax.set_ylim(bottom=0.0)
-    ax.set_title("Peak blade response over the speed range, swept up and down", fontsize=10)
+    ax.set_title(f"Peak blade response over {_speed_span(results)}, swept up and down",
+                 fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig

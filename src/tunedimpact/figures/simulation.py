@@ -232,7 +232,9 @@ def plot_fig9(ds: xr.Dataset):
             oy, oyd = d["orbit_y"].values, d["orbit_ydot"].values
             if "orbit_tau" in d:
                 oy, oyd = break_at_impacts(d["orbit_tau"].values, oy, oyd)
-            ax.plot(oy, oyd, color="k", lw=0.9, gid="predicted",
+            # Grey for a penetrating orbit (not realisable): otherwise a stable penetrating
+            # orbit would look exactly like a stable physical one in the shared legend.
+            ax.plot(oy, oyd, color="k" if physical else "0.55", lw=0.9, gid="predicted",
                     ls="-" if stable else ":" if neutral else "--",
                     label=f"predicted symmetric orbit ({what})")
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
