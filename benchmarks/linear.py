@@ -1,7 +1,7 @@
 """Benchmark: vectorised linear analysis vs a per-point Python loop with an eigensolver.
 
 Ours: ω₁, ω₂, the modal ratios r₁, r₂ and the steady state X, Y over N σ points (default
-10⁶), each a handful of NumPy array expressions (tunedimpact.linear).
+10⁶), each a handful of NumPy array expressions (tunedimpact.analysis.linear).
 
 Baseline: a plain Python loop that, per σ, builds K(σ), solves the generalised symmetric
 eigenproblem with ``scipy.linalg.eigh(K, M)`` (ω₁, ω₂ and the eigenvectors give r₁, r₂) and
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
-from tunedimpact.linear import modal_ratios, natural_frequencies, steady_state
-from tunedimpact.model import Parameters, mass_matrix, stiffness_matrix
+from tunedimpact.analysis.linear import modal_ratios, natural_frequencies, steady_state
+from tunedimpact.structures.parameters import Parameters, mass_matrix, stiffness_matrix
 
 
 def ours(p: Parameters, sigma: np.ndarray):

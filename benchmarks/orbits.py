@@ -1,10 +1,10 @@
 """Benchmark: symmetric impacting orbits over a σ grid, ours vs a per-point fsolve baseline.
 
-Ours: :func:`tunedimpact.orbits.response_curve` on 10,000 speeds — all roots of the matching
+Ours: :func:`tunedimpact.analysis.orbits.response_curve` on 10,000 speeds — all roots of the matching
 conditions (batched elimination + quadratic), non-penetration by the guaranteed crossing
 search, peaks and Floquet multipliers (stacked eigen-decompositions).
 
-Baseline: for each σ, build the exact flight (:class:`tunedimpact.flight.FlightModel`) and
+Baseline: for each σ, build the exact flight (:class:`tunedimpact.engine.flight.FlightModel`) and
 solve the four matching equations in (x₀, ẋ₀, ẏ₀, nστ₀) with ``scipy.optimize.fsolve``
 from several phase guesses, then the monodromy (saltation) of each distinct root found. It is
 timed on a subsample and scaled to 10,000 points (said so in the output).
@@ -26,9 +26,9 @@ import time
 import numpy as np
 from scipy.optimize import fsolve
 
-from tunedimpact.flight import FlightModel, LinearSystem
-from tunedimpact.model import Parameters, impact_direction
-from tunedimpact.orbits import response_curve
+from tunedimpact.analysis.orbits import response_curve
+from tunedimpact.engine.flight import FlightModel, LinearSystem
+from tunedimpact.structures.parameters import Parameters, impact_direction
 
 PARAMS = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
                     restitution=0.8, force=0.005)

@@ -25,8 +25,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from tunedimpact import Parameters
-from tunedimpact.flight import LinearSystem
-from tunedimpact.simulate import HybridModel, simulate
+from tunedimpact.engine.flight import LinearSystem
+from tunedimpact.engine.simulate import HybridModel, simulate
 
 SEPARATION = 1e-6
 

@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from tunedimpact import Parameters
+from tunedimpact.analysis.sweeps import bifurcation_diagram, peak_response
 from tunedimpact.figures.studies import FIG11_SIGMA, fig11_cases
-from tunedimpact.sweeps import bifurcation_diagram, peak_response
 
 
 def _fig11(executor=None):
@@ -51,7 +51,7 @@ def main() -> None:
     print(f"Fig. 11 set (11 curves x 40 forces x 2000 sigma), serial: {t_serial:.2f} s "
           f"(best of {args.repeat})")
 
-    from tunedimpact.study import make_executor
+    from tunedimpact.studies.study import make_executor
 
     with make_executor(workers=2) as ex:  # the embedded cluster a study gets
         _fig11(ex)  # warm the workers

@@ -41,10 +41,12 @@ def _write_generated_pages() -> None:
 
     here = pathlib.Path(__file__).parent
     names = sorted(tunedimpact.__all__, key=str.lower)
+    # Every public module of every layer (structures, engine, analysis, studies, figures …).
     modules = sorted(
-        f"tunedimpact.{m.name}"
-        for m in __import__("pkgutil").iter_modules(tunedimpact.__path__)
-        if not m.name.startswith("_") and m.name not in ("cli",)
+        m.name
+        for m in __import__("pkgutil").walk_packages(tunedimpact.__path__, "tunedimpact.")
+        if not any(part.startswith("_") for part in m.name.split("."))
+        and not m.name.startswith("tunedimpact.cli")
     )
     lines = [
         "API reference",

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import tunedimpact as ti
-from tunedimpact.study import make_executor
+from tunedimpact.studies.study import make_executor
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:

@@ -13,7 +13,7 @@ import xarray as xr
 
 from tunedimpact.cli import main
 from tunedimpact.figures import FIGURES, make_figure
-from tunedimpact.study import parse_spec, run_study
+from tunedimpact.studies.study import parse_spec, run_study
 
 cf_units = pytest.importorskip("cf_xarray.units").units
 

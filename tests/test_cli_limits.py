@@ -20,7 +20,7 @@ import pytest
 
 from tunedimpact import budget
 from tunedimpact.cli import main
-from tunedimpact.study import MAX_BLOCKS, SpecError, parse_spec
+from tunedimpact.studies.study import MAX_BLOCKS, SpecError, parse_spec
 
 
 def run_cli(args: list[str]) -> tuple[int, str, str]:

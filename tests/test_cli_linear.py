@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from tunedimpact.analysis.linear import critical_force, no_resonance_band, resonance_speeds
 from tunedimpact.cli import main
 from tunedimpact.cli._common import parameters_from_cli, sigma_from_cli
-from tunedimpact.linear import critical_force, no_resonance_band, resonance_speeds
-from tunedimpact.model import ParameterError, Parameters
-from tunedimpact.units import load_design
+from tunedimpact.structures.parameters import ParameterError, Parameters
+from tunedimpact.structures.units import load_design
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NASA = str(EXAMPLES / "nasa_rig_order3.toml")
@@ -156,7 +156,7 @@ def test_parameters_from_cli_helpers():
 def test_linear_names_coupled_and_locked_resonances(capsys):
     """The NASA example's 900 rpm is near the absorber-locked blade resonance; the coupled
     resonance of the overtuned design is lower. Both are printed and named (issue 9, §4)."""
-    from tunedimpact.linear import locked_frequencies, locked_resonance_speeds
+    from tunedimpact.analysis.linear import locked_frequencies, locked_resonance_speeds
 
     loaded = load_design(NASA)
     p = loaded.parameters

@@ -8,7 +8,7 @@ import xarray as xr
 
 from tunedimpact import Parameters
 from tunedimpact.cli import main
-from tunedimpact.simulate import simulate
+from tunedimpact.engine.simulate import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

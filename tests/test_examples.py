@@ -49,7 +49,7 @@ def test_design_files_load(name):
 
 
 def test_study_spec_examples_parse():
-    from tunedimpact.study import load_spec
+    from tunedimpact.studies.study import load_spec
 
     spec = load_spec(EXAMPLES / "fig11_restitution.toml")
     assert spec.analysis == "peak_response" and spec.shape == (4,)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from tunedimpact.analysis.linear import no_resonance_band
 from tunedimpact.figures import FIGURES, make_figure
-from tunedimpact.linear import no_resonance_band
-from tunedimpact.model import Parameters
+from tunedimpact.structures.parameters import Parameters
 
 
 @pytest.mark.parametrize("number", [2, 3, 4, 5, 6])

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from tunedimpact import Parameters
-from tunedimpact.flight import (
+from tunedimpact.engine.flight import (
     EXIT_LOWER,
     EXIT_NONE,
     EXIT_STICK,
@@ -156,7 +156,7 @@ def _harmonic_derivatives(a1, w1, a2, w2, t, order):
 def test_monotone_bracket_certificate_is_true(a1, w1, a2, w2, t, target):
     # Whenever the bracket is certified, q must move monotonically to the target and past
     # it within [t, t + H] (checked by dense sampling of the exact q and q′).
-    from tunedimpact.flight import _ORDER, _monotone_bracket
+    from tunedimpact.engine.flight import _ORDER, _monotone_bracket
 
     der, bm = _harmonic_derivatives(a1, w1, a2, w2, t, _ORDER)
     sgn = 1.0 if der[1] > 0 else -1.0

@@ -1,4 +1,4 @@
-"""Linear analysis (tunedimpact.linear), checked against independent computations."""
+"""Linear analysis (tunedimpact.analysis.linear), checked against independent computations."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 from scipy.optimize import brentq
 
-from tunedimpact.linear import (
+from tunedimpact.analysis.linear import (
     campbell,
     complex_amplitudes,
     critical_force,
@@ -24,7 +24,7 @@ from tunedimpact.linear import (
     response_denominator,
     steady_state,
 )
-from tunedimpact.model import (
+from tunedimpact.structures.parameters import (
     ParameterError,
     Parameters,
     damping_matrix,

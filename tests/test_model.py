@@ -1,4 +1,4 @@
-"""Parameters validation, impact laws and modal damping (tunedimpact.model)."""
+"""Parameters validation, impact laws and modal damping (tunedimpact.structures.parameters)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from tunedimpact.model import (
+from tunedimpact.structures.parameters import (
     ParameterError,
     Parameters,
     apply_impact,

@@ -12,10 +12,8 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from tunedimpact import linear
-from tunedimpact.flight import FlightModel, LinearSystem
-from tunedimpact.model import ParameterError, Parameters, impact_direction
-from tunedimpact.orbits import (
+from tunedimpact.analysis import linear
+from tunedimpact.analysis.orbits import (
     bifurcating_orbit,
     bifurcations_dataset,
     follow_branch,
@@ -25,6 +23,8 @@ from tunedimpact.orbits import (
     response_curve,
     symmetric_orbits,
 )
+from tunedimpact.engine.flight import FlightModel, LinearSystem
+from tunedimpact.structures.parameters import ParameterError, Parameters, impact_direction
 
 P9 = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
                 restitution=0.8, force=0.005)
@@ -95,7 +95,7 @@ def test_roots_agree_with_fsolve_from_several_phases():
 
 
 def test_batched_flight_matches_flight_model():
-    from tunedimpact.orbits import _batch, _matching_system
+    from tunedimpact.analysis.orbits import _batch, _matching_system
 
     for damping in (0.0, (0.01, 0.02)):
         p = P9.replace(damping=damping)
@@ -113,7 +113,7 @@ def test_batched_flight_matches_flight_model():
     (0.345, 0.005, "pivot"),
 ])
 def test_multipliers_match_simulator_impact_map(sigma, damping, law):
-    from tunedimpact.simulate import impact_map
+    from tunedimpact.engine.simulate import impact_map
 
     prm = P9.replace(damping=damping, impact_law=law)
     # Physical orbits only: where the orbit penetrates, the simulator's map has extra impacts.
@@ -150,7 +150,7 @@ def test_multipliers_match_simulator_impact_map(sigma, damping, law):
 
 
 def test_stable_orbit_attracts_and_unstable_repels():
-    from tunedimpact.simulate import simulate
+    from tunedimpact.engine.simulate import simulate
 
     # Most strongly attracting physical point of the stable window (|μ|max ≈ 0.9938).
     o = symmetric_orbits(P9, 0.3315)[0]
@@ -174,7 +174,7 @@ def test_stable_orbit_attracts_and_unstable_repels():
 
 @pytest.mark.parametrize("sigma", [0.25, 0.33, 0.36])
 def test_fcr_above_impacts_below_linear(sigma):
-    from tunedimpact.simulate import steady_state
+    from tunedimpact.engine.simulate import steady_state
 
     fcr = float(linear.critical_force(P9, sigma))
     # Above f_cr: from rest, from small and from large random states, the motion keeps
@@ -319,7 +319,7 @@ def test_orbit_curve_and_errors():
 
 def test_simulated_steady_states_fig7_fig9():
     """Which motion the model settles on (recorded honestly; see docs)."""
-    from tunedimpact.simulate import steady_state
+    from tunedimpact.engine.simulate import steady_state
 
     # Fig. 9(b) σ = 0.34: the stable symmetric orbit is predicted; from near it, the
     # simulation stays on it.

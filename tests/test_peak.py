@@ -17,9 +17,7 @@ import numpy as np
 import pytest
 
 from tunedimpact import Parameters
-from tunedimpact.cli import main
-from tunedimpact.simulate import simulate
-from tunedimpact.sweeps import (
+from tunedimpact.analysis.sweeps import (
     PEAK_GRID_TOLERANCE,
     PEAK_TOLERANCE,
     READING_STATUS,
@@ -29,7 +27,9 @@ from tunedimpact.sweeps import (
     peak_grid,
     peak_response,
 )
-from tunedimpact.units import dimensionless_force, load_design
+from tunedimpact.cli import main
+from tunedimpact.engine.simulate import simulate
+from tunedimpact.structures.units import dimensionless_force, load_design
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NASA = EXAMPLES / "nasa_rig_order3.toml"
@@ -152,7 +152,7 @@ def test_orbit_method_recommends_no_number():
 
 
 def test_peak_grid_refines_at_the_resonances_and_avoids_the_exact_one():
-    from tunedimpact.linear import locked_resonance_speeds
+    from tunedimpact.analysis.linear import locked_resonance_speeds
 
     p = PAPER.replace(damping=0.002)
     g = peak_grid(p, 0.30, 0.40, 21, cluster_points=33)

@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 import tunedimpact as ti
-from tunedimpact import orbits
+from tunedimpact.analysis import orbits
+from tunedimpact.analysis.linear import critical_force, linear_response, no_resonance_band
 from tunedimpact.cli import main
-from tunedimpact.linear import critical_force, linear_response, no_resonance_band
-from tunedimpact.model import Parameters
 from tunedimpact.reproduce import Statement, write_report
-from tunedimpact.study import SpecError, parse_spec
-from tunedimpact.units import DesignError, load_design
+from tunedimpact.structures.parameters import Parameters
+from tunedimpact.structures.units import DesignError, load_design
+from tunedimpact.studies.study import SpecError, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 NASA = ROOT / "examples" / "nasa_rig_order3.toml"

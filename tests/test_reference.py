@@ -115,9 +115,9 @@ def test_structure_path_reproduces_the_references():
     ``Structure.at`` (the forced response is compared in tests/test_structures.py, with the
     conditioning of the matrix form near the resonance)."""
     from tunedimpact import structural_linear as sl
+    from tunedimpact.engine.simulate import simulate
     from tunedimpact.figures.orbits import FIG8
     from tunedimpact.reproduce import PAPER
-    from tunedimpact.simulate import simulate
     from tunedimpact.structures import paper_blade, paper_blade_tuning
 
     want = _load("linear")

@@ -14,15 +14,15 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from tunedimpact import Parameters, energy, mass_matrix, stiffness_matrix
-from tunedimpact.flight import FlightModel, LinearSystem, first_crossing
-from tunedimpact.model import ParameterError
-from tunedimpact.simulate import (
+from tunedimpact.engine.flight import FlightModel, LinearSystem, first_crossing
+from tunedimpact.engine.simulate import (
     HybridModel,
     Status,
     impact_map,
     simulate,
     steady_state,
 )
+from tunedimpact.structures.parameters import ParameterError
 
 FIG7 = Parameters(restitution=0.5, force=0.01, damping=0.01)
 FIG9 = Parameters(restitution=0.8, force=0.005)

@@ -14,11 +14,11 @@ import math
 import numpy as np
 import pytest
 
-from tunedimpact import orbits, simulate
+from tunedimpact import simulate
 from tunedimpact import structural_orbits as so
+from tunedimpact.analysis import orbits
+from tunedimpact.engine.flight import FlightModel
 from tunedimpact.figures.orbits import FIG8
-from tunedimpact.flight import FlightModel
-from tunedimpact.model import ParameterError
 from tunedimpact.structures import (
     EngineOrderForcing,
     Stops,
@@ -26,6 +26,7 @@ from tunedimpact.structures import (
     impact_oscillator,
     paper_blade,
 )
+from tunedimpact.structures.parameters import ParameterError
 
 SIGMA = np.linspace(0.30, 0.40, 200)
 
@@ -260,7 +261,7 @@ def test_shooting_from_the_symmetric_orbit_finds_it(modes):
 
 def test_shooting_of_the_paper_structure_equals_orbits_periodic_orbit():
     """The one-sided motion of Fig. 7 (an asymmetric orbit) from a simulated steady state."""
-    from tunedimpact.simulate import steady_state
+    from tunedimpact.engine.simulate import steady_state
 
     p = FIG8.replace(restitution=0.5, force=0.01, damping=0.01)
     ss = steady_state(p, 0.17, np.zeros(4), transient_impacts=1000, record_impacts=100)
@@ -394,8 +395,8 @@ def test_bifurcating_orbit_and_branches_of_a_structure(modes):
 
 
 def test_peak_response_of_the_paper_structure_equals_its_parameters():
+    from tunedimpact.analysis.sweeps import peak_response
     from tunedimpact.structures import paper_parameters
-    from tunedimpact.sweeps import peak_response
 
     p = FIG8.replace(restitution=0.5, damping=(0.01, 0.01))
     s = paper_blade(p).with_force(0.3)  # the forcing amplitude is ignored, as p.force

@@ -3,7 +3,7 @@
 * the paper's builder hands the engine the very systems of ``LinearSystem.from_parameters``
   (bit for bit), the impact oscillator those of ``LinearSystem.impact_oscillator``;
 * the generic linear analysis of the paper's structure equals the closed forms of
-  :mod:`tunedimpact.linear` to 1e-13 (near a resonance, to the conditioning of the
+  :mod:`tunedimpact.analysis.linear` to 1e-13 (near a resonance, to the conditioning of the
   matrices: see ``_response_tolerance``);
 * resonance speeds from the σ² eigenproblem equal a dense determinant scan refined by
   Brent's method, for seeded random 2- to 6-DOF structures;
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from tunedimpact import LinearSystem, Parameters, linear, simulate
+from tunedimpact import LinearSystem, Parameters, simulate
 from tunedimpact import structural_linear as sl
-from tunedimpact.model import ParameterError
+from tunedimpact.analysis import linear
 from tunedimpact.structures import (
     EngineOrderForcing,
     Stops,
@@ -29,6 +29,7 @@ from tunedimpact.structures import (
     paper_blade,
     paper_blade_tuning,
 )
+from tunedimpact.structures.parameters import ParameterError
 
 EPS = np.finfo(float).eps
 SIGMA = np.linspace(0.0, 0.6, 601)
@@ -98,7 +99,7 @@ def test_a_stiffness_that_is_not_affine_in_sigma_squared_is_refused():
 
 
 def test_design_builder_matches_its_parameters(tmp_path):
-    from tunedimpact.units import Design
+    from tunedimpact.structures.units import Design
 
     d = Design(blade_length="6 in", hub_radius="4 in", trough_radius="1.031 in",
                ball_radius="0.0625 in", placement="tip", mass_ratio=0.024, omega0="282 rad/s",
@@ -113,7 +114,7 @@ def test_design_builder_matches_its_parameters(tmp_path):
 def test_design_file_builder_matches_its_parameters():
     from pathlib import Path
 
-    from tunedimpact.units import load_design
+    from tunedimpact.structures.units import load_design
 
     rig = load_design(Path(__file__).resolve().parents[1] / "examples" / "nasa_rig_order3.toml")
     a, b = paper_blade(rig), paper_blade(rig.parameters)

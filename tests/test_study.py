@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from tunedimpact.cli import main
-from tunedimpact.model import modes
-from tunedimpact.study import SpecError, load_spec, parse_spec, run_study
+from tunedimpact.structures.parameters import modes
+from tunedimpact.studies.study import SpecError, load_spec, parse_spec, run_study
 
 BASE = {
     "analysis": "modes",
@@ -167,7 +167,7 @@ def test_grid_axis_that_the_analysis_produces_is_refused():
 def test_grid_over_physical_design_quantities(tmp_path):
     """A [design] base with a grid in physical units: each point converts to Parameters."""
     from tunedimpact import Parameters
-    from tunedimpact.units import Design
+    from tunedimpact.structures.units import Design
 
     design = {
         "blade_length": "6 in", "trough_radius": "1.031 in", "ball_radius": "0.0625 in",

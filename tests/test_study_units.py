@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from tunedimpact.study import SpecError, parse_spec, run_study
-from tunedimpact.units import Design
+from tunedimpact.structures.units import Design
+from tunedimpact.studies.study import SpecError, parse_spec, run_study
 
 INCH = 0.0254
 RIG = {

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from tunedimpact import Parameters, symmetric_orbits
-from tunedimpact.simulate import simulate
-from tunedimpact.study import SpecError, parse_spec, run_study
-from tunedimpact.sweeps import bifurcation_diagram, lyapunov_exponent, peak_response
+from tunedimpact.analysis.sweeps import bifurcation_diagram, lyapunov_exponent, peak_response
+from tunedimpact.engine.simulate import simulate
+from tunedimpact.studies.study import SpecError, parse_spec, run_study
 
 BASE = {"alpha": 0.84, "delta": 0.67, "order": 3}
 ORBIT_SIGMA = np.linspace(0.30, 0.40, 2000)
@@ -74,7 +74,7 @@ def test_simulated_peak_is_locked_blade_resonance():
     # 10 × 200 periods, growth / (stick × locked rate) = 0.93-0.99, sticking 0.25 → 0.78.
     # With 0.1 % modal damping the same run saturates at x = 2.903 (sticking 0.42), below the
     # locked ζ = 0.1 % peak 4.63.
-    from tunedimpact.simulate import simulate
+    from tunedimpact.engine.simulate import simulate
 
     def blocks(p, s):
         period = 2 * np.pi / (3 * s)
@@ -162,7 +162,7 @@ def test_peak_response_study_serial_equals_two_worker_cluster(tmp_path, monkeypa
     pytest.importorskip("distributed")
     import os
 
-    from tunedimpact.study import make_executor
+    from tunedimpact.studies.study import make_executor
 
     spec = parse_spec(_study_spec())
     serial = run_study(spec, tmp_path / "s.zarr")
@@ -270,7 +270,7 @@ def test_fig11_quick(tmp_path):
 
 def test_invalid_arguments_name_the_field():
     p = Parameters()
-    from tunedimpact.model import ParameterError
+    from tunedimpact.structures.parameters import ParameterError
 
     with pytest.raises(ParameterError, match="method"):
         peak_response(p, [0.01], [0.3, 0.4], "guess")

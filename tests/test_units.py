@@ -1,4 +1,4 @@
-"""Physical design ↔ Parameters, units and design files (tunedimpact.units)."""
+"""Physical design ↔ Parameters, units and design files (tunedimpact.structures.units)."""
 
 import math
 from pathlib import Path
@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tunedimpact.model import ParameterError
-from tunedimpact.units import (
+from tunedimpact.structures.parameters import ParameterError
+from tunedimpact.structures.units import (
     UNITS,
     Design,
     DesignError,
@@ -85,7 +85,7 @@ def test_parse_quantity_uses_pint(text, dim, si):
 
 
 def test_one_registry():
-    from tunedimpact.units import unit_registry
+    from tunedimpact.structures.units import unit_registry
 
     assert unit_registry() is unit_registry()
 
@@ -316,7 +316,7 @@ def test_load_design_missing_file(tmp_path):
 
 def test_responses_and_forces_in_physical_units():
     """x (units of ψ₀) → blade angle in deg and tip displacement in mm; F₀ as a moment."""
-    from tunedimpact.units import physical_angle, tip_displacement
+    from tunedimpact.structures.units import physical_angle, tip_displacement
 
     d = nasa(modal_mass="21.9 g", rattle_angle="6 deg")
     assert physical_angle(2.5, d) == pytest.approx(15.0, rel=1e-14)

@@ -1,56 +1,53 @@
 """tunedimpact: tuned impact absorbers for rotating flexible structures.
 
-The data flow is parameters → matrices → free flight → impacts → simulation / periodic
-orbits → sweeps and studies → figures / CLI; each stage is one module.
+The folders follow the data flow: ``structures`` (what is modelled) → ``engine`` (free flight,
+crossings, the event loop) → ``analysis`` (linear, orbits, sweeps) and ``studies`` (specs,
+stores, executors) → presentation (``figures``, ``cli``, ``reproduce``); arrows point down only
+(docs/architecture.md). Everything public is re-exported here.
 """
 
-from . import structural_linear as structural_linear
-from . import structural_orbits as structural_orbits
 from . import structures as structures
-from .flight import LinearSystem as LinearSystem
-from .linear import campbell as campbell
-from .linear import complex_amplitudes as complex_amplitudes
-from .linear import critical_force as critical_force
-from .linear import frequency_curves as frequency_curves
-from .linear import linear_response as linear_response
-from .linear import locked_frequencies as locked_frequencies
-from .linear import locked_resonance_speeds as locked_resonance_speeds
-from .linear import locked_response as locked_response
-from .linear import modal_ratios as modal_ratios
-from .linear import natural_frequencies as natural_frequencies
-from .linear import no_resonance_band as no_resonance_band
-from .linear import perfect_tuning_amplitude as perfect_tuning_amplitude
-from .linear import resonance_speeds as resonance_speeds
-from .linear import resonance_vs_tuning as resonance_vs_tuning
-from .linear import response_denominator as response_denominator
-from .linear import steady_state as steady_state
-from .model import IMPACT_LAWS as IMPACT_LAWS
-from .model import ParameterError as ParameterError
-from .model import Parameters as Parameters
-from .model import apply_impact as apply_impact
-from .model import damping_matrix as damping_matrix
-from .model import energy as energy
-from .model import impact_coefficient as impact_coefficient
-from .model import mass_matrix as mass_matrix
-from .model import modes as modes
-from .model import stiffness_matrix as stiffness_matrix
-from .orbits import Orbit as Orbit
-from .orbits import SymmetricOrbit as SymmetricOrbit
-from .orbits import bifurcating_orbit as bifurcating_orbit
-from .orbits import bifurcations_dataset as bifurcations_dataset
-from .orbits import follow_branch as follow_branch
-from .orbits import locate_bifurcations as locate_bifurcations
-from .orbits import orbit_curve as orbit_curve
-from .orbits import periodic_orbit as periodic_orbit
-from .orbits import response_curve as response_curve
-from .orbits import symmetric_orbits as symmetric_orbits
-from .simulate import HybridModel as HybridModel
-from .simulate import Simulation as Simulation
-from .simulate import Status as SimulationStatus
-from .simulate import SteadyState as SteadyState
-from .simulate import impact_map as impact_map
-from .simulate import simulate as simulate
-from .simulate import steady_state as simulated_steady_state
+from .analysis import structural_linear as structural_linear
+from .analysis import structural_orbits as structural_orbits
+from .analysis.linear import campbell as campbell
+from .analysis.linear import complex_amplitudes as complex_amplitudes
+from .analysis.linear import critical_force as critical_force
+from .analysis.linear import frequency_curves as frequency_curves
+from .analysis.linear import linear_response as linear_response
+from .analysis.linear import locked_frequencies as locked_frequencies
+from .analysis.linear import locked_resonance_speeds as locked_resonance_speeds
+from .analysis.linear import locked_response as locked_response
+from .analysis.linear import modal_ratios as modal_ratios
+from .analysis.linear import natural_frequencies as natural_frequencies
+from .analysis.linear import no_resonance_band as no_resonance_band
+from .analysis.linear import perfect_tuning_amplitude as perfect_tuning_amplitude
+from .analysis.linear import resonance_speeds as resonance_speeds
+from .analysis.linear import resonance_vs_tuning as resonance_vs_tuning
+from .analysis.linear import response_denominator as response_denominator
+from .analysis.linear import steady_state as steady_state
+from .analysis.orbits import Orbit as Orbit
+from .analysis.orbits import SymmetricOrbit as SymmetricOrbit
+from .analysis.orbits import bifurcating_orbit as bifurcating_orbit
+from .analysis.orbits import bifurcations_dataset as bifurcations_dataset
+from .analysis.orbits import follow_branch as follow_branch
+from .analysis.orbits import locate_bifurcations as locate_bifurcations
+from .analysis.orbits import orbit_curve as orbit_curve
+from .analysis.orbits import periodic_orbit as periodic_orbit
+from .analysis.orbits import response_curve as response_curve
+from .analysis.orbits import symmetric_orbits as symmetric_orbits
+from .analysis.sweeps import LOCKED_DAMPING as LOCKED_DAMPING
+from .analysis.sweeps import bifurcation_diagram as bifurcation_diagram
+from .analysis.sweeps import lyapunov_exponent as lyapunov_exponent
+from .analysis.sweeps import peak_grid as peak_grid
+from .analysis.sweeps import peak_response as peak_response
+from .engine.flight import LinearSystem as LinearSystem
+from .engine.simulate import HybridModel as HybridModel
+from .engine.simulate import Simulation as Simulation
+from .engine.simulate import Status as SimulationStatus
+from .engine.simulate import SteadyState as SteadyState
+from .engine.simulate import impact_map as impact_map
+from .engine.simulate import simulate as simulate
+from .engine.simulate import steady_state as simulated_steady_state
 from .structures import EngineOrderForcing as EngineOrderForcing
 from .structures import Stops as Stops
 from .structures import Structure as Structure
@@ -58,26 +55,31 @@ from .structures import TuningFamily as TuningFamily
 from .structures import impact_oscillator as impact_oscillator
 from .structures import paper_blade as paper_blade
 from .structures import paper_blade_tuning as paper_blade_tuning
-from .study import load_spec as load_spec
-from .study import make_executor as make_executor
-from .study import open_study as open_study
-from .study import run_study as run_study
-from .sweeps import LOCKED_DAMPING as LOCKED_DAMPING
-from .sweeps import bifurcation_diagram as bifurcation_diagram
-from .sweeps import lyapunov_exponent as lyapunov_exponent
-from .sweeps import peak_grid as peak_grid
-from .sweeps import peak_response as peak_response
-from .units import Design as Design
-from .units import DesignError as DesignError
-from .units import DesignFile as DesignFile
-from .units import dimensionless_force as dimensionless_force
-from .units import load_design as load_design
-from .units import parse_quantity as parse_quantity
-from .units import physical_angle as physical_angle
-from .units import physical_force as physical_force
-from .units import sigma_from_speed as sigma_from_speed
-from .units import speed_from_sigma as speed_from_sigma
-from .units import tip_displacement as tip_displacement
+from .structures.parameters import IMPACT_LAWS as IMPACT_LAWS
+from .structures.parameters import ParameterError as ParameterError
+from .structures.parameters import Parameters as Parameters
+from .structures.parameters import apply_impact as apply_impact
+from .structures.parameters import damping_matrix as damping_matrix
+from .structures.parameters import energy as energy
+from .structures.parameters import impact_coefficient as impact_coefficient
+from .structures.parameters import mass_matrix as mass_matrix
+from .structures.parameters import modes as modes
+from .structures.parameters import stiffness_matrix as stiffness_matrix
+from .structures.units import Design as Design
+from .structures.units import DesignError as DesignError
+from .structures.units import DesignFile as DesignFile
+from .structures.units import dimensionless_force as dimensionless_force
+from .structures.units import load_design as load_design
+from .structures.units import parse_quantity as parse_quantity
+from .structures.units import physical_angle as physical_angle
+from .structures.units import physical_force as physical_force
+from .structures.units import sigma_from_speed as sigma_from_speed
+from .structures.units import speed_from_sigma as speed_from_sigma
+from .structures.units import tip_displacement as tip_displacement
+from .studies.study import load_spec as load_spec
+from .studies.study import make_executor as make_executor
+from .studies.study import open_study as open_study
+from .studies.study import run_study as run_study
 
 __version__ = "0.1.0"
 
@@ -157,3 +159,7 @@ __all__ = [
     "paper_blade",
     "paper_blade_tuning",
 ]
+
+# Registers the analyses of tunedimpact.analysis with the study engine, which never imports
+# them itself (the arrow points from the analyses to the studies, not back).
+from .analysis import registry as _registry  # noqa: E402, F401

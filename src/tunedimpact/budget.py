@@ -19,7 +19,7 @@ import math
 import os
 from typing import Any
 
-from .model import ParameterError
+from .structures.parameters import ParameterError
 
 __all__ = [
     "Plan",
@@ -29,7 +29,6 @@ __all__ = [
     "check_size",
     "format_bytes",
     "count",
-    "study_plan",
     "MAX_ORBIT_POINTS",
     "MAX_ORBIT_PERIOD",
     "MAX_TABLE_ROWS",
@@ -59,7 +58,7 @@ MAX_RECORD_IMPACTS = 1_000_000
 #: ``simulate --impacts``: impacts of one run (each is kept in the impact log).
 MAX_SIMULATION_IMPACTS = 1_000_000_000
 #: ``simulate --dense-dt``: the dense trajectory has at most this many samples (the limit of
-#: :func:`tunedimpact.simulate.simulate`).
+#: :func:`tunedimpact.engine.simulate.simulate`).
 MAX_DENSE_SAMPLES = 50_000_000
 #: A peak-response study's ``transient_periods`` and ``record_periods``.
 MAX_PERIODS = 10_000_000
@@ -89,7 +88,7 @@ BYTES_PER_RECORDED_IMPACT = 650
 class BudgetError(ParameterError):
     """A request is larger than its documented bound or than the available memory.
 
-    A :class:`~tunedimpact.model.ParameterError`, so the command line prints it as one line
+    A :class:`~tunedimpact.structures.parameters.ParameterError`, so the command line prints it as one line
     (exit code 2) like every other bad value.
 
     Parameters
@@ -274,44 +273,6 @@ def count(n: float) -> str:
 #: study: per stored point, besides the outputs: the status (1 B) and the message (an object
 #: reference and its string, 16 B for the empty message of a point that succeeded).
 STUDY_POINT_OVERHEAD = 17
-#: study: the driver's peak while :func:`tunedimpact.study.open_study` loads the store is
+#: study: the driver's peak while :func:`tunedimpact.studies.study.open_study` loads the store is
 #: twice the stored size (65 B per point measured for 33 B stored, 100,000-point modes study).
 STUDY_LOAD_FACTOR = 2
-
-
-def study_plan(spec, workers: int | None = None) -> Plan:
-    """What a study will compute and the memory of its result, before it starts.
-
-    Parameters
-    ----------
-    spec : tunedimpact.study.StudySpec
-        A validated spec.
-    workers : int, optional
-        Blocks computed at the same time (each holds its block's result); default 1.
-
-    Returns
-    -------
-    Plan
-        ``memory`` counts the result loaded at the end (:data:`STUDY_LOAD_FACTOR` × stored
-        bytes per point × points) and the blocks held by the workers.
-    """
-    from .study import ANALYSES
-
-    outs = ANALYSES[spec.analysis].outputs(spec.sweep, spec.options)
-    per_point = 8 * sum(math.prod(shape) for _dims, shape, _attrs in outs.values())
-    per_point += STUDY_POINT_OVERHEAD
-    npoints = math.prod(spec.shape)
-    last = spec.shape[-1]
-    nblocks = (npoints // last) * math.ceil(last / spec.block)
-    w = max(1, int(workers or 1))
-    memory = STUDY_LOAD_FACTOR * per_point * (npoints + w * spec.block)
-    return Plan(
-        "study",
-        f"{spec.analysis} at {count(npoints)} points "
-        f"({' × '.join(str(n) for n in spec.shape)}) in {count(nblocks)} blocks of "
-        f"{spec.block} on {w} worker{'s' if w > 1 else ''}",
-        memory,
-        f"{STUDY_LOAD_FACTOR} × {per_point} B per point × ({npoints} points + {w} × "
-        f"{spec.block} in the workers)",
-        large=True,
-    )

@@ -34,7 +34,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from .model import ParameterError
+from .structures.parameters import ParameterError
 
 __all__ = [
     "MANIFEST",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import Parameters
+from .structures.parameters import Parameters
 
 __all__ = ["Statement", "STATEMENTS", "paper_statements", "reproduce", "write_report"]
 
@@ -113,7 +113,7 @@ def _statement(fn):
 # -- Section 5.1 / 3.2: tuning of the NASA rig --------------------------------------------
 @_statement
 def _tuning_from_gamma(quick: bool, out: Path | None) -> list[Statement]:
-    from .units import load_design
+    from .structures.units import load_design
 
     p = Parameters.from_gamma(0.16, alpha=0.84, delta=0.67)
     rig = load_design(Path(__file__).resolve().parents[2] / "examples" / "nasa_rig_order3.toml")
@@ -137,7 +137,7 @@ def _tuning_from_gamma(quick: bool, out: Path | None) -> list[Statement]:
 
 @_statement
 def _sigma_res(quick: bool, out: Path | None) -> list[Statement]:
-    from .linear import resonance_speeds
+    from .analysis.linear import resonance_speeds
 
     locked = _locked_resonance(PAPER)
     bare = float(resonance_speeds(PAPER.replace(mass_ratio=0.0), 0.01, 1.0)[0])
@@ -154,7 +154,7 @@ def _sigma_res(quick: bool, out: Path | None) -> list[Statement]:
 def _locked_resonance(p: Parameters) -> float:
     from scipy.optimize import brentq
 
-    from .linear import locked_frequencies
+    from .analysis.linear import locked_frequencies
 
     def g(s):
         w11, _w22 = locked_frequencies(p, s)
@@ -165,7 +165,7 @@ def _locked_resonance(p: Parameters) -> float:
 
 @_statement
 def _no_resonance_band(quick: bool, out: Path | None) -> Statement:
-    from .linear import no_resonance_band
+    from .analysis.linear import no_resonance_band
 
     bands = no_resonance_band(PAPER.replace(tuning=3.0))
     edge = max(b for b in bands if b[1] >= 2.9)
@@ -179,7 +179,7 @@ def _no_resonance_band(quick: bool, out: Path | None) -> Statement:
 
 @_statement
 def _resonance_3007(quick: bool, out: Path | None) -> Statement:
-    from .linear import resonance_speeds
+    from .analysis.linear import resonance_speeds
 
     roots = resonance_speeds(PAPER, 0.01, 1.0)
     return Statement(
@@ -193,7 +193,7 @@ def _resonance_3007(quick: bool, out: Path | None) -> Statement:
 
 @_statement
 def _fcr_2993(quick: bool, out: Path | None) -> Statement:
-    from .linear import critical_force
+    from .analysis.linear import critical_force
 
     p = PAPER.replace(tuning=2.993)
     s = np.linspace(0.0, 0.5, 5001)
@@ -212,7 +212,7 @@ def _fcr_2993(quick: bool, out: Path | None) -> Statement:
 # -- Sections 4–5: symmetric impacting orbits ------------------------------------------
 @_statement
 def _bifurcations(quick: bool, out: Path | None) -> list[Statement]:
-    from .orbits import locate_bifurcations
+    from .analysis.orbits import locate_bifurcations
 
     recs = locate_bifurcations(PAPER, np.linspace(0.30, 0.40, 401 if quick else 1601))
     loops = sorted(r["sigma"] for r in recs if r["kind"] == "grazing_loop")
@@ -254,7 +254,7 @@ def _bifurcations(quick: bool, out: Path | None) -> list[Statement]:
 
 @_statement
 def _coexistence(quick: bool, out: Path | None) -> Statement:
-    from .orbits import response_curve
+    from .analysis.orbits import response_curve
 
     s = np.linspace(0.30, 0.40, 201 if quick else 2001)
     claims = []
@@ -361,7 +361,7 @@ def _fig11_trends(quick: bool, out: Path | None) -> list[Statement]:
 
 @_statement
 def _simulated_motions(quick: bool, out: Path | None) -> list[Statement]:
-    from .orbits import symmetric_orbits
+    from .analysis.orbits import symmetric_orbits
 
     rows = []
     d7 = _figure_data(7, quick, out)

@@ -87,7 +87,7 @@ def _provenance(root: Path) -> dict[str, str]:
 
 def linear_reference() -> dict[str, np.ndarray]:
     """Linear results of the paper's parameter set (see the module docstring)."""
-    from tunedimpact import linear
+    from tunedimpact.analysis import linear
     from tunedimpact.reproduce import PAPER
 
     sig = LINEAR_SIGMA
@@ -120,8 +120,12 @@ def linear_reference() -> dict[str, np.ndarray]:
 
 def fig8_reference() -> dict[str, np.ndarray]:
     """Fig. 8 response curve and its located bifurcations."""
+    from tunedimpact.analysis.orbits import (
+        bifurcations_dataset,
+        locate_bifurcations,
+        response_curve,
+    )
     from tunedimpact.figures.orbits import FIG8
-    from tunedimpact.orbits import bifurcations_dataset, locate_bifurcations, response_curve
 
     ds = response_curve(FIG8, FIG8_SIGMA)
     out = {"sigma": FIG8_SIGMA}
@@ -139,8 +143,8 @@ def fig8_reference() -> dict[str, np.ndarray]:
 
 def impacts_reference() -> dict[str, np.ndarray]:
     """1,000 impacts from rest for the Fig. 8/9 and Fig. 10 cases."""
+    from tunedimpact.engine.simulate import simulate
     from tunedimpact.figures.orbits import FIG8
-    from tunedimpact.simulate import simulate
 
     out: dict[str, np.ndarray] = {"n_impacts": np.array(N_IMPACTS)}
     for name, sg in IMPACT_CASES:
@@ -156,8 +160,8 @@ def impacts_reference() -> dict[str, np.ndarray]:
 
 def fig11_reference() -> dict[str, np.ndarray]:
     """Fig. 11 panel (a) by the orbit method on reduced grids."""
+    from tunedimpact.analysis.sweeps import LOCKED_DAMPING, peak_response
     from tunedimpact.figures.studies import fig11_cases
-    from tunedimpact.sweeps import LOCKED_DAMPING, peak_response
 
     cases = [c for c in fig11_cases() if c[0] == "a"]
     ds = peak_response([c[2] for c in cases], FIG11_FORCES, FIG11_SIGMA, "orbits",

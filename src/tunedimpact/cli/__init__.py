@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     argv : list of str, optional
         Arguments (default: ``sys.argv[1:]``).
     """
-    from ..model import ParameterError
+    from ..structures.parameters import ParameterError
     from ..outputs import install_signal_handlers, interrupt_caught, saved
 
     args = list(sys.argv[1:] if argv is None else argv)

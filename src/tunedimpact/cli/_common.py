@@ -10,7 +10,7 @@ table of a design file too)::
     def simulate_command(inputs: dict, sigma: SigmaOpt = "0.33", ...):
         params, phys = parameters_from_cli(**inputs)
 
-Every problem raises :class:`~tunedimpact.model.ParameterError` or
+Every problem raises :class:`~tunedimpact.structures.parameters.ParameterError` or
 :class:`~tunedimpact.cli.UserError`, which :func:`tunedimpact.cli.main` prints as one line
 with exit code 2.
 """
@@ -28,8 +28,8 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from ..model import PARAMETER_FIELDS, ParameterError, Parameters
-from ..units import Design, DesignFile, load_design, parse_quantity, sigma_from_speed
+from ..structures.parameters import PARAMETER_FIELDS, ParameterError, Parameters
+from ..structures.units import Design, DesignFile, load_design, parse_quantity, sigma_from_speed
 from ._app import UserError
 
 __all__ = [
@@ -303,7 +303,7 @@ def with_parameter_options(command):
 
 
 def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:
-    """Resolve a design file and/or option overrides into a :class:`~tunedimpact.units.DesignFile`.
+    """Resolve a design file and/or option overrides into a :class:`~tunedimpact.structures.units.DesignFile`.
 
     Parameters
     ----------

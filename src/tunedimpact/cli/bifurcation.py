@@ -60,15 +60,15 @@ def bifurcation_command(
     the up and down sweeps; chatter, sticking and the largest Lyapunov exponent of the impact
     map are reported per σ.
     """
+    from ..analysis.sweeps import bifurcation_diagram
     from ..figures import write_dataset
-    from ..sweeps import bifurcation_diagram
 
     budget.check_size("--points", points, 1, budget.MAX_BIFURCATION_POINTS)
     budget.check_size("--transient", transient, 0, budget.MAX_TRANSIENT_IMPACTS)
     budget.check_size("--record", record, 3, budget.MAX_RECORD_IMPACTS)
     if direction not in ("up", "down", "both"):
         raise UserError(f"--direction = {direction!r} is not valid: must be up, down or both")
-    from ..model import check_sigma
+    from ..structures.parameters import check_sigma
 
     check_sigma([sigma_min], positive=True, name="--sigma-min")
     check_sigma([sigma_max], positive=True, name="--sigma-max")

@@ -44,13 +44,13 @@ def linear_command(
     Parameters come from --design (a TOML file) and/or the options; without either, the
     paper's reference set (μ = 0.024, α = 0.84, δ = 0.67, ñ = 3.007, n = 3) is used.
     """
-    from ..linear import (
+    from ..analysis.linear import (
         critical_force,
         locked_resonance_speeds,
         no_resonance_band,
         resonance_speeds,
     )
-    from ..units import speed_from_sigma
+    from ..structures.units import speed_from_sigma
 
     loaded = inputs_from_cli(**inputs)
     p, phys = loaded.parameters, loaded.design

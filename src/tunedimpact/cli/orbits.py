@@ -56,11 +56,11 @@ def orbits_command(
     conditions with its impact state, peak |x|, non-penetration and stability; the second
     table lists grazings, folds and stability changes located to ~1e-12 in σ.
     """
+    from ..analysis.orbits import bifurcations_dataset, locate_bifurcations, response_curve
     from ..figures import write_dataset
-    from ..orbits import bifurcations_dataset, locate_bifurcations, response_curve
 
     params, _design = parameters_from_cli(**inputs)
-    from ..model import check_sigma
+    from ..structures.parameters import check_sigma
 
     check_sigma([sigma_min], positive=True, name="--sigma-min")
     check_sigma([sigma_max], positive=True, name="--sigma-max")

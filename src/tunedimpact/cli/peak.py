@@ -2,7 +2,7 @@
 
 For each design (``--design`` and every ``--compare`` file) and each force level the blade's
 peak response over a speed range is simulated with the design's damping, swept up and down
-in speed (:func:`tunedimpact.sweeps.peak_response` on a :func:`~tunedimpact.sweeps.peak_grid`
+in speed (:func:`tunedimpact.analysis.sweeps.peak_response` on a :func:`~tunedimpact.analysis.sweeps.peak_grid`
 refined at the resonances), and reported with its *recommended reading*: the simulated peak
 where it is converged in dwell time and on the speed grid, otherwise flagged with what to
 do. Results are given in physical units where the design has them (blade angle in degrees,
@@ -22,7 +22,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from ..model import ParameterError
+from ..structures.parameters import ParameterError
 from ._app import UserError, app
 from ._common import (
     JsonOpt,
@@ -57,7 +57,7 @@ _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 def _forces(values: list[str] | None, default: float, design) -> list[tuple[float, str]]:
     """``--forces`` items to (f, as given): plain numbers are f, values with a unit F₀."""
-    from ..units import dimensionless_force
+    from ..structures.units import dimensionless_force
 
     items = [v.strip() for raw in (values or []) for v in raw.split(",") if v.strip()]
     if not items:
@@ -98,7 +98,7 @@ def _speed(value: str | None, design, option: str) -> float | None:
 def _range(loaded, speed_min, speed_max) -> tuple[float, float, str]:
     """σ range of one design: the options, else the file's range, else ±5 % around the
     locked-blade resonance; with where it came from."""
-    from ..linear import locked_resonance_speeds
+    from ..analysis.linear import locked_resonance_speeds
 
     p, design = loaded.parameters, loaded.design
     lo = _speed(speed_min, design, "--speed-min")
@@ -205,9 +205,9 @@ def peak_command(
     (damping ζ₁, or 0.1 % for an undamped design) and the reduction factor.
     """
     from .. import budget
+    from ..analysis.sweeps import LOCKED_DAMPING, peak_grid, peak_response
     from ..figures import save_figure
     from ..outputs import check_file
-    from ..sweeps import LOCKED_DAMPING, peak_grid, peak_response
 
     for name, value in (("--tolerance", tolerance), ("--grid-tolerance", grid_tolerance)):
         if not 0.0 < value < 1.0:
@@ -296,8 +296,8 @@ def _label(loaded) -> str:
 
 def _summarise(case: dict, ds, zeta_locked: float) -> dict[str, Any]:
     """One design's result in plain numbers and physical units (the JSON layout)."""
-    from ..sweeps import READING_STATUS
-    from ..units import (
+    from ..analysis.sweeps import READING_STATUS
+    from ..structures.units import (
         convert_from_si,
         physical_angle,
         physical_force,

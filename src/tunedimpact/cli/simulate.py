@@ -73,7 +73,7 @@ def simulate_command(
     as_json: JsonOpt = False,
 ) -> None:
     """Simulate the absorber exactly (impacts, chatter, sticking) and summarise the run."""
-    from ..simulate import simulate
+    from ..engine.simulate import simulate
 
     params, phys = parameters_from_cli(**inputs)
     sig = sigma_from_cli([sigma], phys, option="--sigma")

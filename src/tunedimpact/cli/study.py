@@ -36,7 +36,7 @@ def study_command(
     as_json: JsonOpt = False,
 ) -> None:
     """Run the study described by SPEC into OUT; re-running resumes where it stopped."""
-    from ..study import load_spec, make_executor, run_study
+    from ..studies.study import load_spec, make_executor, run_study, study_plan
 
     if not spec.exists():
         fail(f"spec file not found: {spec}")
@@ -52,7 +52,7 @@ def study_command(
     # Blocks computed at once: the embedded cluster has one single-threaded worker per core;
     # an external cluster's size is not known here (its memory is its own).
     parallel = 1 if workers == 1 and scheduler is None else (workers or os.cpu_count() or 1)
-    budget.check_plan(budget.study_plan(s, 1 if scheduler else parallel),
+    budget.check_plan(study_plan(s, 1 if scheduler else parallel),
                       lambda line: print(line, file=sys.stderr))
     t0 = time.perf_counter()
     with lazy_progress(s.analysis, math.prod(s.shape), console) as bar, \

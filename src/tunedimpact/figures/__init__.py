@@ -154,7 +154,7 @@ def make_figure(number: str | int, out_dir: str | Path = ".", *, quick: bool = F
 
     key = str(number)
     if key not in FIGURES:
-        from ..model import ParameterError
+        from ..structures.parameters import ParameterError
 
         raise ParameterError("figure", number, f"one of {', '.join(sorted(FIGURES, key=int))}")
     spec = FIGURES[key]

@@ -34,7 +34,7 @@ def case_text(attrs: Mapping[str, Any], keys: Iterable[str] | None = None, *,
     Parameters
     ----------
     attrs : mapping
-        :meth:`tunedimpact.model.Parameters.to_attrs` keys (missing ones are skipped).
+        :meth:`tunedimpact.structures.parameters.Parameters.to_attrs` keys (missing ones are skipped).
     keys : iterable of str, optional
         Which of mass_ratio, delta, alpha, tuning, order, restitution, force, sigma to show
         (default: all present).
@@ -111,7 +111,7 @@ def with_impacts(t: np.ndarray, states: np.ndarray, sim) -> tuple[np.ndarray, np
         Increasing sample times τ.
     states : ndarray (k, 4)
         (x, y, ẋ, ẏ) at ``t``.
-    sim : tunedimpact.simulate.SimulationResult
+    sim : tunedimpact.engine.simulate.SimulationResult
         The run the samples come from (its impact log).
 
     Returns

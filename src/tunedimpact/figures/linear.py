@@ -11,14 +11,14 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..linear import (
+from ..analysis.linear import (
     campbell,
     critical_force,
     frequency_curves,
     no_resonance_band,
     resonance_vs_tuning,
 )
-from ..model import Parameters
+from ..structures.parameters import Parameters
 from . import register
 from ._style import FREQUENCY, RATIO, SIGMA_LABEL, legend_outside
 

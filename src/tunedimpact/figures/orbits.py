@@ -1,7 +1,7 @@
 """Figure 8 of the paper (symmetric impacting response through resonance) and the predicted
 orbit overlay for Figure 9's phase planes.
 
-``compute_fig8(quick)`` returns the :func:`tunedimpact.orbits.response_curve` Dataset with the
+``compute_fig8(quick)`` returns the :func:`tunedimpact.analysis.orbits.response_curve` Dataset with the
 located bifurcations added on an ``event`` dimension; ``plot_fig8(ds)`` draws the four panels:
 stable physical orbits solid, unstable dashed, neutral (e = 1 undamped: multipliers on the
 unit circle to their computed accuracy) dotted, the part of a branch that violates
@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from ..model import Parameters
-from ..orbits import bifurcations_dataset, locate_bifurcations, orbit_curve, response_curve
+from ..analysis.orbits import bifurcations_dataset, locate_bifurcations, orbit_curve, response_curve
+from ..structures.parameters import Parameters
 from . import register
 from ._style import ANGLE, SIGMA_LABEL, VELOCITY, case_text, legend_outside
 
@@ -41,7 +41,7 @@ def compute_fig8(quick: bool = False) -> xr.Dataset:
     Returns
     -------
     xarray.Dataset
-        :func:`~tunedimpact.orbits.response_curve` variables plus the bifurcation table
+        :func:`~tunedimpact.analysis.orbits.response_curve` variables plus the bifurcation table
         (``event_kind``, ``event_sigma``, ``event_branch``) on dimension ``event``.
     """
     sig = np.linspace(0.30, 0.40, 400 if quick else 2000)
@@ -159,7 +159,7 @@ def plot_orbit_overlay(ax, params: Parameters, sigma: float, *, branch: int = 0,
     Returns
     -------
     xarray.Dataset
-        The curve drawn (:func:`tunedimpact.orbits.orbit_curve`).
+        The curve drawn (:func:`tunedimpact.analysis.orbits.orbit_curve`).
     """
     ds = orbit_curve(params, sigma, branch=branch, period=period)
     kw = {"ls": "--", "color": "k", "lw": 0.8, "label": "predicted symmetric orbit"}

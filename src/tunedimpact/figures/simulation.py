@@ -14,8 +14,8 @@ import numpy as np
 import xarray as xr
 
 from .._labels import cf_attrs
-from ..model import Parameters
-from ..simulate import steady_state
+from ..engine.simulate import steady_state
+from ..structures.parameters import Parameters
 from . import register
 from ._style import ANGLE, TIME, VELOCITY, break_at_impacts, case_text, legend_below, with_impacts
 
@@ -150,7 +150,7 @@ def compute_fig9(quick: bool = False) -> xr.Dataset:
     n = min(len(v) for v in ys)
     # The symmetric orbit that theory predicts at each σ (root 0, the larger impact speed),
     # drawn over the simulated motion so the two can be compared; NaN where none exists.
-    from ..orbits import orbit_curve
+    from ..analysis.orbits import orbit_curve
 
     npts = 200  # per half cycle; orbit_curve returns the full cycle (2 * npts samples)
     oy = np.full((len(FIG9_SIGMAS), 2 * npts), np.nan)

@@ -1,7 +1,7 @@
 """Figure 11 of the paper (peak response versus force) and plots of sweep results.
 
 ``compute_fig11(quick)`` evaluates the caption's eleven curves with
-:func:`tunedimpact.sweeps.peak_response` — both orbit-based readings and the absorber-locked
+:func:`tunedimpact.analysis.sweeps.peak_response` — both orbit-based readings and the absorber-locked
 reference (ζ = 0.1 %) — and overlays simulated peaks (up and down σ sweeps of the undamped
 model) on panel (a): four curves in the full mode, two in the quick mode.
 """
@@ -12,8 +12,13 @@ import numpy as np
 import xarray as xr
 
 from .._labels import cf_attrs
-from ..model import Parameters
-from ..sweeps import LOCKED_DAMPING, READING_CONVERGED, READING_NO_SIMULATION, peak_response
+from ..analysis.sweeps import (
+    LOCKED_DAMPING,
+    READING_CONVERGED,
+    READING_NO_SIMULATION,
+    peak_response,
+)
+from ..structures.parameters import Parameters
 from . import register
 from ._style import ANGLE, FORCE_LABEL, SIGMA_LABEL, case_text, legend_below, legend_outside
 
@@ -77,7 +82,7 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
         ``x_max_linear``, ``x_max_locked``; on ``case`` × ``sim_force``:
         ``x_max_simulated`` (NaN where not simulated) with its recommended reading
         ``x_max_recommended``, ``reading_status`` and ``recommended_reason`` (see
-        :func:`tunedimpact.sweeps.peak_response`; undamped, as here, the simulated peaks are
+        :func:`tunedimpact.analysis.sweeps.peak_response`; undamped, as here, the simulated peaks are
         flagged as not converged, and unsimulated cases carry the orbit method's
         ``no_simulation``). ``panel`` and ``label`` on ``case``.
     """
@@ -134,7 +139,7 @@ def plot_peak_response(ds: xr.Dataset, ax=None, *, color=None, label: str = ""):
     Parameters
     ----------
     ds : xarray.Dataset
-        From :func:`tunedimpact.sweeps.peak_response` (orbits or simulation).
+        From :func:`tunedimpact.analysis.sweeps.peak_response` (orbits or simulation).
     ax : matplotlib Axes, optional
         Where to draw (default: a new figure).
     color : color, optional
@@ -244,7 +249,7 @@ def plot_bifurcation_diagram(ds: xr.Dataset, ax=None):
     Parameters
     ----------
     ds : xarray.Dataset
-        From :func:`tunedimpact.sweeps.bifurcation_diagram`.
+        From :func:`tunedimpact.analysis.sweeps.bifurcation_diagram`.
     ax : matplotlib Axes, optional
         Where to draw (default: a new figure with a Lyapunov panel below).
 

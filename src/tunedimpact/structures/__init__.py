@@ -3,8 +3,8 @@
 :class:`Structure` describes a linear structure as a function of rotor speed σ (mass,
 stiffness K₀ + σ²K₁, damping, engine-order forcing, constrained coordinates with stops and
 impact laws, names and units); :meth:`Structure.at` gives the engine's
-:class:`~tunedimpact.flight.LinearSystem` at one speed. Builders: :func:`paper_blade` (the
-paper's blade–absorber model, from :class:`~tunedimpact.model.Parameters` or a physical
+:class:`~tunedimpact.engine.flight.LinearSystem` at one speed. Builders: :func:`paper_blade` (the
+paper's blade–absorber model, from :class:`~tunedimpact.structures.parameters.Parameters` or a physical
 design) and :func:`impact_oscillator` (the 1-DOF impact oscillator).
 """
 

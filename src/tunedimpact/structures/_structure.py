@@ -6,23 +6,23 @@ A :class:`Structure` is everything that is *modelled*: N coordinates with names 
 
 and the coordinates limited by stops with their impact laws. The analyses (linear analysis,
 orbits, simulation) take a structure; :meth:`Structure.at` hands one rotor speed to the
-engine as a :class:`~tunedimpact.flight.LinearSystem`.
+engine as a :class:`~tunedimpact.engine.flight.LinearSystem`.
 
 Why K(σ) = K₀ + σ²K₁ always holds: in the frame rotating with the rotor at Ω, the
 centrifugal potential is −½Ω² Σ m r(q)² — quadratic in Ω, and its Hessian at the
 equilibrium gives the stiffening Ω²K_c; the structural stiffness does not depend on Ω.
 Made dimensionless with σ = Ω/ω₀, the stiffness is K₀ + σ²K₁ exactly (no other power of σ
 can appear for a structure linearised about a fixed equilibrium). A builder that has a
-closed form K(σ) of its own (the paper's :func:`tunedimpact.model.stiffness_matrix`) gives
+closed form K(σ) of its own (the paper's :func:`tunedimpact.structures.parameters.stiffness_matrix`) gives
 it as ``exact_stiffness``; the constructor checks at three speeds that it is affine in σ²
 with the given K₀, K₁, and :meth:`Structure.stiffness` uses it, so that the engine sees the
 same matrices, bit for bit, as before structures existed.
 
 Damping is either modal — ratios ζᵢ per mode (ascending frequency), C(σ) = MΦ diag(2ζᵢωᵢ)ΦᵀM
 recomputed at every σ from the mass-normalised modes of (K(σ), M), exactly as
-:func:`tunedimpact.model.damping_matrix` (the same functions,
-:func:`~tunedimpact.model.mass_normalised_modes` and
-:func:`~tunedimpact.model.modal_damping_matrix`) — or a given constant matrix C.
+:func:`tunedimpact.structures.parameters.damping_matrix` (the same functions,
+:func:`~tunedimpact.structures.parameters.mass_normalised_modes` and
+:func:`~tunedimpact.structures.parameters.modal_damping_matrix`) — or a given constant matrix C.
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from ..flight import LinearSystem
-from ..model import (
+from ..engine.flight import LinearSystem
+from .parameters import (
     ParameterError,
     check_range,
     check_sigma,
@@ -532,7 +532,7 @@ class TuningFamily:
 
     M and K₁ must be polynomials of degree ≤ ``degree`` in a variable g = g(t) (the paper:
     g = γ = (α+δ)/ñ², degree 2), and K₀ must not depend on t; the analysis then finds the
-    band edges of :func:`tunedimpact.structural_linear.no_resonance_band` from one polynomial
+    band edges of :func:`tunedimpact.analysis.structural_linear.no_resonance_band` from one polynomial
     eigenproblem, and checks the polynomial form at an extra node.
 
     Parameters

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 
-from ..model import check_range
 from ._structure import EngineOrderForcing, Stops, Structure
+from .parameters import check_range
 
 __all__ = ["impact_oscillator"]
 

@@ -1,12 +1,12 @@
 """The paper's blade with its pendulum absorber as a :class:`~tunedimpact.structures.Structure`.
 
 Coordinates z = (x, y) = (θ/ψ₀, ψ/ψ₀), stops at y = ±1, forcing f cos(nστ) on the blade
-(paper Section 2). The matrices are those of :mod:`tunedimpact.model`: M as
-:func:`~tunedimpact.model.mass_matrix`, and K(σ) = K₀ + σ²K₁ with
+(paper Section 2). The matrices are those of :mod:`tunedimpact.structures.parameters`: M as
+:func:`~tunedimpact.structures.parameters.mass_matrix`, and K(σ) = K₀ + σ²K₁ with
 
     K₀ = diag(1, 0),    K₁ = [[δ(1 + μ(α+γ)), δμγ], [δμγ, μγ(α+δ)]],
 
-checked against :func:`~tunedimpact.model.stiffness_matrix` at σ = 0, 1, 2 when the
+checked against :func:`~tunedimpact.structures.parameters.stiffness_matrix` at σ = 0, 1, 2 when the
 structure is built; the engine gets stiffness_matrix itself, so
 ``paper_blade(p).at(σ)`` equals ``LinearSystem.from_parameters(p, σ)`` bit for bit.
 """
@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from ..model import (
+from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
+from .parameters import (
     ParameterError,
     Parameters,
     impact_direction,
     mass_matrix,
     stiffness_matrix,
 )
-from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
 
 __all__ = ["paper_blade", "paper_blade_tuning", "paper_parameters"]
 
@@ -60,7 +60,7 @@ def paper_blade(source: Any) -> Structure:
     source : Parameters, Design or DesignFile
         The dimensionless parameters, or a physical design (``units.Design``, or the result
         of ``units.load_design``) whose :meth:`to_parameters` gives them. Needs μ > 0 (the
-        mass matrix of the bare blade, μ = 0, is singular: use :mod:`tunedimpact.linear`).
+        mass matrix of the bare blade, μ = 0, is singular: use :mod:`tunedimpact.analysis.linear`).
 
     Returns
     -------
@@ -101,7 +101,7 @@ def paper_blade_tuning(source: Any) -> TuningFamily:
     """The paper's structures as a family in the absorber tuning ñ (γ = (α+δ)/ñ², Eq. 9).
 
     M and K₁ are quadratic in γ and K₀ does not depend on it, which is what
-    :func:`tunedimpact.structural_linear.no_resonance_band` needs.
+    :func:`tunedimpact.analysis.structural_linear.no_resonance_band` needs.
 
     Parameters
     ----------
@@ -126,10 +126,10 @@ def paper_blade_tuning(source: Any) -> TuningFamily:
 
 
 def paper_parameters(structure: Structure) -> Parameters:
-    """The :class:`~tunedimpact.model.Parameters` a :func:`paper_blade` structure describes.
+    """The :class:`~tunedimpact.structures.parameters.Parameters` a :func:`paper_blade` structure describes.
 
     For the analyses that read the paper's own quantities (e.g. the blade-angle peak of
-    :func:`tunedimpact.sweeps.peak_response`): the structure must be one that
+    :func:`tunedimpact.analysis.sweeps.peak_response`): the structure must be one that
     :func:`paper_blade` builds, with any forcing amplitude (``Structure.with_force``).
 
     Parameters

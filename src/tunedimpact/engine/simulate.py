@@ -1,6 +1,6 @@
 """Event-driven hybrid simulation: exact flights, impacts, chatter → sticking → release.
 
-The state between events is known in closed form (:mod:`tunedimpact.flight`), so the
+The state between events is known in closed form (:mod:`tunedimpact.engine.flight`), so the
 simulation is a loop over *events*, each found with the guaranteed crossing search:
 
 free flight
@@ -43,6 +43,7 @@ from typing import Any, NamedTuple
 import numba as nb
 import numpy as np
 
+from ..structures.parameters import ParameterError, Parameters, check_range, check_sigma
 from .flight import (
     EXIT_LOWER,
     EXIT_NONE,
@@ -55,7 +56,6 @@ from .flight import (
     LinearSystem,
     first_crossing_kernel,
 )
-from .model import ParameterError, Parameters, check_range, check_sigma
 
 __all__ = [
     "DEFAULT_STICK_VELOCITY",

@@ -431,7 +431,7 @@ def modes(p: Parameters, sigma: Any) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     p : Parameters
-        Needs μ > 0 (with μ = 0 the mass matrix is singular; use :mod:`tunedimpact.linear`).
+        Needs μ > 0 (with μ = 0 the mass matrix is singular; use :mod:`tunedimpact.analysis.linear`).
     sigma : float or array_like
         σ ≥ 0.
 

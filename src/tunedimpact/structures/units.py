@@ -1,4 +1,4 @@
-"""Physical designs ↔ dimensionless :class:`~tunedimpact.model.Parameters` (paper Sections 2, 5.1).
+"""Physical designs ↔ dimensionless :class:`~tunedimpact.structures.parameters.Parameters` (paper Sections 2, 5.1).
 
 A :class:`Design` holds the hardware numbers of a blade and its absorber, each given either as
 a float in SI units or as a string with a unit (``"6 in"``, ``"282 rad/s"``, ``"900 rpm"``);
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import IMPACT_LAWS, ParameterError, Parameters, check_range
+from .parameters import IMPACT_LAWS, ParameterError, Parameters, check_range
 
 __all__ = [
     "DIMENSIONS",

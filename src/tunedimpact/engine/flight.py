@@ -58,7 +58,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .model import (
+from ..structures.parameters import (
     ParameterError,
     Parameters,
     check_sigma,
@@ -190,7 +190,7 @@ class LinearSystem:
         """The paper's blade–absorber model at rotor speed σ (Eqs. 1–4).
 
         Coordinates z = (x, y); stops at y = ±1; forcing f cos(nστ); impact direction from
-        the chosen impact law (:func:`tunedimpact.model.impact_direction`).
+        the chosen impact law (:func:`tunedimpact.structures.parameters.impact_direction`).
 
         Parameters
         ----------

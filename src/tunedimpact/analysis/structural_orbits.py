@@ -1,12 +1,12 @@
 """Symmetric impacting orbits of any structure with the half-period symmetry.
 
-The generalisation of the paper's matching conditions (:mod:`tunedimpact.orbits`, Section 4)
+The generalisation of the paper's matching conditions (:mod:`tunedimpact.analysis.orbits`, Section 4)
 from the blade–absorber pair to a :class:`~tunedimpact.structures.Structure` with N
 coordinates. Only the σ-only work is built here (:func:`structure_batch`); the quadratic,
 the flight checks and extrema, the saltation matrices, multipliers and the stability and
-neutral flags are those of :mod:`tunedimpact.orbits`, and
-:func:`~tunedimpact.orbits.response_curve`, :func:`~tunedimpact.orbits.locate_bifurcations`
-and :func:`~tunedimpact.orbits.periodic_orbit` take a structure directly.
+neutral flags are those of :mod:`tunedimpact.analysis.orbits`, and
+:func:`~tunedimpact.analysis.orbits.response_curve`, :func:`~tunedimpact.analysis.orbits.locate_bifurcations`
+and :func:`~tunedimpact.analysis.orbits.periodic_orbit` take a structure directly.
 
 Symmetry
     A linear structure with symmetric two-sided stops −b ≤ z_j ≤ b on its constrained
@@ -29,7 +29,7 @@ Matching conditions
 Why the paper keeps its own σ-only work
     For :func:`~tunedimpact.structures.paper_blade` this construction gives the paper's
     orbits with the same flags, but not the same last digits as the closed form of
-    :mod:`tunedimpact.orbits` (modal 2×2 transitions, cofactor null vector and the
+    :mod:`tunedimpact.analysis.orbits` (modal 2×2 transitions, cofactor null vector and the
     elimination of the best-conditioned unknown). Measured by routing ``Parameters``
     through :func:`structure_batch` and recomputing tests/reference/fig8.npz: flags and
     bifurcation records identical (event σ to 9e-16), but orbit values off by up to 1.4e-12
@@ -37,7 +37,7 @@ Why the paper keeps its own σ-only work
     (relative), above the 1e-12 to which the pre-structure reference files must be
     reproduced; on 200 σ for three parameter sets (tests/test_structural_orbits.py) values
     differ by ≤ 8e-13, multipliers by ≤ 6e-11 (the pivot law, near grazing). So the paper's
-    :class:`~tunedimpact.model.Parameters` keep that closed-form σ-only step; everything
+    :class:`~tunedimpact.structures.parameters.Parameters` keep that closed-form σ-only step; everything
     after it is one code for both.
 """
 
@@ -49,10 +49,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_variable
-from .model import ParameterError
+from .._labels import cf_variable
+from ..structures import Structure
+from ..structures.parameters import ParameterError
 from .orbits import _Batch, _flag_variables, _layout, _orbit_grid, _reset_matrix
-from .structures import Structure
 
 __all__ = ["check_symmetric", "structure_batch", "symmetric_orbits"]
 
@@ -102,9 +102,9 @@ def structure_batch(structure: Structure, sigma: Any, period: int) -> _Batch:
 
     Returns
     -------
-    tunedimpact.orbits._Batch
+    tunedimpact.analysis.orbits._Batch
         Φ(Δ), the forced response S, the flight eigen-decomposition, and the null space and
-        particular solution of H ξ = r (module notes), for :mod:`tunedimpact.orbits`.
+        particular solution of H ξ = r (module notes), for :mod:`tunedimpact.analysis.orbits`.
     """
     j, b = check_symmetric(structure)
     sig = np.atleast_1d(np.asarray(sigma, dtype=float)).ravel()
@@ -159,7 +159,7 @@ def symmetric_orbits(structure: Structure, sigma: Any, forces: Any = None, *,
                      references: bool = False) -> xr.Dataset:
     """Every symmetric impacting orbit of a symmetric structure over a grid of speeds.
 
-    :func:`tunedimpact.orbits.response_curve` of a structure is this with
+    :func:`tunedimpact.analysis.orbits.response_curve` of a structure is this with
     ``references=True``.
 
     Parameters
@@ -188,13 +188,13 @@ def symmetric_orbits(structure: Structure, sigma: Any, forces: Any = None, *,
         per coordinate; for z_j max(b, its interior loops)), ``loop`` (largest |z_j| at an
         interior stationary point, 0 if none), int8 flags ``exists``, ``sign_ok`` (v < 0),
         ``physical`` (and no stop reached inside the flight), ``stable``, ``neutral``
-        (|μ|max = 1 to ``multiplier_tol``, the rule of :mod:`tunedimpact.orbits`);
+        (|μ|max = 1 to ``multiplier_tol``, the rule of :mod:`tunedimpact.analysis.orbits`);
         ``max_multiplier``, ``multiplier_tol``, ``multiplier_real`` / ``multiplier_imag``.
         With ``references``: ``Z_linear`` (|Z_i| of the non-impacting damped response, on
         ``coordinate``), ``Z_locked`` (|Z_i| with z_j held at 0, NaN on z_j),
         ``a_cr`` (critical amplitude b/|Z_j| per unit a) and ``impacts_required``
         (|Z_j| > b). For the paper's blade these are the ``phase``, ``x0``, ``xdot0``,
-        ``ydot_minus``, ``peak_x`` … of :func:`tunedimpact.orbits.response_curve`.
+        ``ydot_minus``, ``peak_x`` … of :func:`tunedimpact.analysis.orbits.response_curve`.
     """
     j, b = check_symmetric(structure)
     sig, fs, periods, several, cat = _orbit_grid(

@@ -9,7 +9,7 @@ blade amplitude x_max(f) = max over σ of the blade's steady response is recorde
 ``method="orbits"`` (analysis, fast). At each σ of the grid the *candidate steady responses*
 are the non-impacting linear response, which counts where it stays inside the rattle space
 (f|Y(σ)| ≤ 1, i.e. f ≤ f_cr(σ)), with amplitude f|X(σ)|, and the symmetric period-one
-impacting orbits of :mod:`tunedimpact.orbits` (both roots), with their peak max|x| over the
+impacting orbits of :mod:`tunedimpact.analysis.orbits` (both roots), with their peak max|x| over the
 cycle. Two readings differ only in which orbits count:
 
 ``x_max_periodic`` — the paper's reading
@@ -75,8 +75,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_attrs, cf_variable
-from .model import ParameterError, Parameters, check_range, check_sigma
+from .._labels import cf_attrs, cf_variable
+from ..structures.parameters import ParameterError, Parameters, check_range, check_sigma
 
 __all__ = [
     "LOCKED_DAMPING",
@@ -246,7 +246,7 @@ def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stic
     With ``split`` the peak is the triple (whole record, its first half, its second half):
     the dwell-convergence test of :func:`peak_response` compares the two halves.
     """
-    from .simulate import simulate
+    from ..engine.simulate import simulate
 
     period = 2.0 * math.pi / (p.order * sigma)
     if by_impacts:
@@ -509,8 +509,8 @@ def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: in
     impacting system sits (the absorber sticks), is only ≈ ζ₁σ wide, far narrower than a
     uniform grid of a few dozen points over a speed range. The grid is ``points`` uniform
     speeds on [σ_min, σ_max] plus, around each resonance in the range (the locked-blade one
-    of :func:`~tunedimpact.linear.locked_resonance_speeds` and the coupled system's of
-    :func:`~tunedimpact.linear.resonance_speeds`), ``cluster_points`` speeds spaced w/4
+    of :func:`~tunedimpact.analysis.linear.locked_resonance_speeds` and the coupled system's of
+    :func:`~tunedimpact.analysis.linear.resonance_speeds`), ``cluster_points`` speeds spaced w/4
     over ±cluster_points/8·w (offset by w/8 so that no point sits exactly on σ_res; a
     uniform point closer than w/8 to σ_res moves to σ_res + w/8), with
     w = max(ζ₁, 0.001)·σ_res (clipped to the range).
@@ -622,7 +622,7 @@ def peak_response(
     samples_per_period : int
         Samples of x(τ) per forcing period for the simulated peak (≥ 8).
     stick_velocity : float, optional
-        Chatter-to-sticking threshold of :func:`tunedimpact.simulate.simulate` (default
+        Chatter-to-sticking threshold of :func:`tunedimpact.engine.simulate.simulate` (default
         its ``DEFAULT_STICK_VELOCITY``).
     tolerance : float
         Dwell-convergence tolerance of the recommended reading, in (0, 1) (default
@@ -650,7 +650,7 @@ def peak_response(
         ``sigma_*``, and ``impact_fraction`` (share of the σ grid with f > f_cr); for
         ``"simulation"`` ``x_max_simulated``, ``sigma_simulated`` and, on ``sweep`` ×
         ``sigma``, ``x_settled`` (peak |x| of the settled motion at each σ), ``impacts``,
-        ``sticking`` and ``run_status`` (a :class:`~tunedimpact.simulate.Status` code; > 0 means
+        ``sticking`` and ``run_status`` (a :class:`~tunedimpact.engine.simulate.Status` code; > 0 means
         a window ended early and its peak covers a shorter record), with
         ``x_max_first_half`` and ``x_max_second_half`` (the same maxima over each half of
         the records). NaN where no candidate response exists. Amplitudes in units of ψ₀
@@ -676,8 +676,8 @@ def peak_response(
     >>> bool((ds.x_max_physical <= ds.x_max_periodic).all())
     True
     """
-    from .simulate import DEFAULT_STICK_VELOCITY
-    from .structures import Structure, paper_parameters
+    from ..engine.simulate import DEFAULT_STICK_VELOCITY
+    from ..structures import Structure, paper_parameters
 
     # A paper_blade structure is analysed as the parameters it was built from.
     several = not isinstance(params, Parameters | Structure)
@@ -778,7 +778,7 @@ def peak_response(
         ds_vars["sticking"] = cf_variable(np.stack(data["sticks"]), sdims,
                                   "sticking in the recorded window (0/1)")
         ds_vars["run_status"] = cf_variable(np.stack(data["ok"]), sdims,
-                                    "worst tunedimpact.simulate.Status code of the two runs "
+                                    "worst tunedimpact.engine.simulate.Status code of the two runs "
                                     "(0 t_end, 1 max_impacts, 2 max_steps, 3 stagnated)")
         halves = [np.stack(data[h]).max(axis=(2, 3)) for h in ("first", "second")]
         ds_vars["x_max_first_half"] = cf_variable(
@@ -812,7 +812,7 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
     The impact map P: (state just after impact i) → (state just after impact i+1) has the
     Jacobian J_i = S_{i+1} Φ(τ_{i+1} − τ_i): the exact flight transition e^{AΔτ} followed by
     the saltation matrix of the impact (the same Φ and S as the Floquet multipliers of
-    :mod:`tunedimpact.orbits`, so a periodic orbit gives λ = ln|μ_max| / N_T exactly, with N_T
+    :mod:`tunedimpact.analysis.orbits`, so a periodic orbit gives λ = ln|μ_max| / N_T exactly, with N_T
     its forcing periods). A tangent vector is pushed through the product and renormalised at
     every impact (Benettin); λ = Σ ln‖J_i v_i‖ divided by the elapsed forcing periods,
     summed only after the first ``warmup`` share of the impacts, which serve to align v with
@@ -823,7 +823,7 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
 
     Parameters
     ----------
-    run : tunedimpact.simulate.Simulation
+    run : tunedimpact.engine.simulate.Simulation
         A run of the paper's model (built from :class:`Parameters`) with at least 3 impacts.
     warmup : float
         Share of the impact steps, in [0, 1), used only to align the tangent vector.
@@ -951,7 +951,7 @@ def bifurcation_diagram(
         (x, y, ẋ, ẏ) at τ = 0 at the first σ of each sweep, |y| ≤ 1. Default: the linear
         steady state where it fits in the rattle space, else rest.
     stick_velocity : float, optional
-        Chatter-to-sticking threshold (default that of :func:`tunedimpact.simulate.simulate`).
+        Chatter-to-sticking threshold (default that of :func:`tunedimpact.engine.simulate.simulate`).
     progress : callable, optional
         ``progress(done_sweeps, total_sweeps)``.
 
@@ -973,7 +973,7 @@ def bifurcation_diagram(
     >>> float(ds.x_spread.max()) < 1e-6
     True
     """
-    from .simulate import DEFAULT_STICK_VELOCITY, _as_model, _check_state
+    from ..engine.simulate import DEFAULT_STICK_VELOCITY, _as_model, _check_state
 
     p = _check_impacting(params)
     sig = _check_grid(sigma)
@@ -1032,175 +1032,3 @@ def bifurcation_diagram(
     attrs.update(title="Simulated bifurcation diagram (impacts at y = +1)",
                  transient_impacts=tr, record_impacts=rec, stick_velocity=sv)
     return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
-# ---------------------------------------------------------------------------------------
-# study analyses (registered with tunedimpact.study)
-# ---------------------------------------------------------------------------------------
-def _study_sweep_sigma(sweep: dict) -> np.ndarray:
-    from .study import SpecError
-
-    sig = np.asarray(sweep["sigma"], dtype=float)
-    if not np.all(sig > 0) or (sig.size > 1 and not np.all(np.diff(sig) > 0)):
-        raise SpecError("sweep.sigma", sig.tolist()[:4], "strictly increasing speeds > 0")
-    return sig
-
-
-def _peak_check(sweep: dict, options: dict) -> None:
-    from .study import SpecError
-
-    _study_sweep_sigma(sweep)
-    fs = np.asarray(sweep["force"], dtype=float)
-    if not np.all(fs >= 0):
-        raise SpecError("sweep.force", fs.tolist()[:4], "force levels >= 0")
-    if options["method"] not in PEAK_METHODS:
-        raise SpecError("options.method", options["method"], f"one of {PEAK_METHODS}")
-    if not 0.0 <= options["locked_damping"] < 1.0:
-        raise SpecError("options.locked_damping", options["locked_damping"], "in [0, 1)")
-    from .budget import MAX_PERIODS
-
-    for key, lo in (("transient_periods", 1), ("record_periods", 1)):
-        if not lo <= options[key] <= MAX_PERIODS:
-            raise SpecError(f"options.{key}", options[key], f"an integer in [{lo}, {MAX_PERIODS}]")
-
-
-def _peak_outputs(sweep: dict, options: dict) -> dict:
-    _peak_check(sweep, options)
-    nf = len(sweep["force"])
-
-    def a(ln: str) -> dict:
-        return cf_attrs(ln, "psi0")
-
-    outs = {"x_max_locked": (("force",), (nf,), a("peak |x| with the absorber locked"))}
-    if options["method"] == "orbits":
-        outs["x_max_periodic"] = (("force",), (nf,), a("peak |x|, paper's reading"))
-        outs["x_max_physical"] = (("force",), (nf,), a("peak |x|, stable and physical orbits"))
-        outs["x_max_linear"] = (("force",), (nf,), a("peak |x| of the non-impacting response"))
-    else:
-        outs["x_max_simulated"] = (("force",), (nf,), a("simulated peak |x|"))
-        outs["peak_change"] = (("force",), (nf,), cf_attrs(
-            "relative change of the simulated peak from the first to the second half of the "
-            "records"))
-        outs["grid_change"] = (("force",), (nf,), cf_attrs(
-            "relative difference of the simulated peaks over the even and the odd σ points"))
-    outs["x_max_recommended"] = (("force",), (nf,), a(
-        "recommended peak |x|: the simulated peak where converged, NaN otherwise"))
-    outs["reading_status"] = (("force",), (nf,), {
-        "long_name": "status of the recommended reading", "units": "1",
-        "flag_values": sorted(READING_STATUS),
-        "flag_meanings": " ".join(READING_STATUS[k] for k in sorted(READING_STATUS)),
-        "comment": f"converged: the simulated peaks over the two halves of each record differ "
-                   f"by at most {PEAK_TOLERANCE:g} and over the even and odd σ points by at "
-                   f"most {PEAK_GRID_TOLERANCE:g} of the peak, the transient lasts at least "
-                   "4/(2πζ₁) periods (never undamped), no record cut short; the "
-                   "orbit method recommends no number (docs/theory.md, 'Which number is the "
-                   "design answer')"})
-    return outs
-
-
-def _peak_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
-    ds = peak_response(p, sweep["force"], _study_sweep_sigma(sweep), options["method"],
-                       locked_damping=options["locked_damping"],
-                       transient_periods=options["transient_periods"],
-                       record_periods=options["record_periods"])
-    return {k: ds[k].values for k in _peak_outputs(sweep, options)}
-
-
-def _peak_coords(sweep: dict, options: dict) -> dict:
-    return {"force": np.asarray(sweep["force"], dtype=float)}
-
-
-def _bif_check(sweep: dict, options: dict) -> None:
-    from .study import SpecError
-
-    _study_sweep_sigma(sweep)
-    if options["direction"] not in DIRECTIONS:
-        raise SpecError("options.direction", options["direction"], f"one of {DIRECTIONS}")
-    from .budget import MAX_RECORD_IMPACTS, MAX_TRANSIENT_IMPACTS
-
-    if not 0 <= options["transient_impacts"] <= MAX_TRANSIENT_IMPACTS:
-        raise SpecError("options.transient_impacts", options["transient_impacts"],
-                        f"an integer in [0, {MAX_TRANSIENT_IMPACTS}]")
-    if not 3 <= options["record_impacts"] <= MAX_RECORD_IMPACTS:
-        raise SpecError("options.record_impacts", options["record_impacts"],
-                        f"an integer in [3, {MAX_RECORD_IMPACTS}]")
-
-
-def _bif_outputs(sweep: dict, options: dict) -> dict:
-    _bif_check(sweep, options)
-    nd = 2 if options["direction"] == "both" else 1
-    ns = len(sweep["sigma"])
-    nr = options["record_impacts"]
-    per = (("sweep", "sigma"), (nd, ns))
-    return {
-        "x": (("sweep", "sigma", "point"), (nd, ns, nr),
-              cf_attrs("blade angle x at impacts at y = +1", "psi0")),
-        "n_points": (*per, cf_attrs("Poincaré points recorded")),
-        "chatter": (*per, cf_attrs("chatter in the window (0/1)")),
-        "sticking": (*per, cf_attrs("sticking in the window (0/1)")),
-        "lyapunov": (*per, cf_attrs("largest Lyapunov exponent", "1/T")),
-        "x_spread": (*per, cf_attrs("max - min of the Poincaré x", "psi0")),
-    }
-
-
-def _bif_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
-    ds = bifurcation_diagram(p, _study_sweep_sigma(sweep), options["direction"],
-                             options["transient_impacts"], options["record_impacts"])
-    return {k: ds[k].values.astype(float) for k in _bif_outputs(sweep, options)}
-
-
-def _bif_coords(sweep: dict, options: dict) -> dict:
-    # Only numeric extra axes can be stored (f8); the sweep order is up, down for "both".
-    return {"sigma": np.asarray(sweep["sigma"], dtype=float),
-            "point": np.arange(options["record_impacts"], dtype=float)}
-
-
-def _orbit_outputs(sweep: dict, options: dict) -> dict:
-    b = (("branch",), (2,))
-    return {
-        "peak_x": (*b, cf_attrs("peak |x| over the cycle", "psi0")),
-        "x0": (*b, cf_attrs("x just after the impact at y = +1", "psi0")),
-        "phase": (*b, cf_attrs("forcing phase nστ₀ mod 2π", "rad")),
-        "peak_y": (*b, cf_attrs("peak |y| (> 1: penetrating)", "psi0")),
-        "physical": (*b, cf_attrs("non-penetrating and sign conditions (0/1)")),
-        "stable": (*b, cf_attrs("Floquet-stable (0/1)")),
-        "max_multiplier": (*b, cf_attrs("largest Floquet multiplier modulus")),
-        "X_linear": ((), (), cf_attrs("non-impacting |X|", "psi0")),
-        "f_cr": ((), (), cf_attrs("impact threshold f_cr")),
-    }
-
-
-def _orbit_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
-    from .orbits import response_curve
-
-    if not sigma or sigma <= 0:
-        raise ParameterError("sigma", sigma, "> 0 for impacting orbits")
-    ds = response_curve(p, [sigma], period=options["period"]).isel(sigma=0)
-    out = {k: ds[k].values.astype(float) for k in ("peak_x", "x0", "phase", "peak_y",
-                                                     "physical", "stable", "max_multiplier")}
-    out["X_linear"] = float(ds["X_linear"])
-    out["f_cr"] = float(ds["f_cr"])
-    return out
-
-
-def _register() -> None:
-    from .study import Analysis, register_analysis
-
-    register_analysis(Analysis(
-        "peak_response", _peak_compute, _peak_outputs, needs_sigma=False,
-        options={"method": "orbits", "locked_damping": LOCKED_DAMPING,
-                 "transient_periods": 800, "record_periods": 200},
-        coords=_peak_coords, sweep_keys=("sigma", "force"),
-    ))
-    register_analysis(Analysis(
-        "bifurcation", _bif_compute, _bif_outputs, needs_sigma=False,
-        options={"direction": "both", "transient_impacts": 2000, "record_impacts": 200},
-        coords=_bif_coords, sweep_keys=("sigma",),
-    ))
-    register_analysis(Analysis(
-        "symmetric_orbit", _orbit_compute, _orbit_outputs, needs_sigma=True,
-        options={"period": 1}, coords=None,
-    ))
-
-
-_register()

@@ -37,13 +37,15 @@ from typing import Any
 
 import numpy as np
 
-from .model import PARAMETER_FIELDS, ParameterError, Parameters
-from .outputs import hold_interrupts, interrupt_pending
+from ..budget import STUDY_LOAD_FACTOR, STUDY_POINT_OVERHEAD, Plan, count
+from ..outputs import hold_interrupts, interrupt_pending
+from ..structures.parameters import PARAMETER_FIELDS, ParameterError, Parameters
 
 __all__ = [
     "Analysis",
     "ANALYSES",
     "register_analysis",
+    "study_plan",
     "StudySpec",
     "SpecError",
     "load_spec",
@@ -263,7 +265,7 @@ class StudySpec:
 
 
 def _make_design(kw: dict[str, Any]):
-    from .units import Design
+    from ..structures.units import Design
 
     kw = dict(kw)
     if "zeta1" in kw or "zeta2" in kw:
@@ -310,7 +312,7 @@ def _unit_error(key: str, value: Any, exc: ParameterError) -> SpecError:
 def _grid_converter(key: str, dim: str | None, design: dict[str, Any] | None):
     """Entry converter of a physical grid axis: SI for design quantities, rpm for ``speed``;
     a force amplitude may also be given as its moment about the pivot (N*m)."""
-    from .units import _tip_force, parse_quantity
+    from ..structures.units import _tip_force, parse_quantity
 
     def convert(q):
         try:
@@ -354,7 +356,7 @@ def _sweep_converter(key: str, value: Any, design: dict[str, Any] | None,
         raise SpecError(f"sweep.{key}", value,
                         f"numbers ({'σ' if key == 'sigma' else 'f'}): {what} with units need one "
                         f"scale for the whole study, and grid.{varying[0]} changes it")
-    from .units import dimensionless_force, parse_quantity
+    from ..structures.units import dimensionless_force, parse_quantity
 
     try:
         d = _base_design(design, grid)
@@ -388,7 +390,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     stored coordinate ambiguous).
 
     With a physical ``[design]`` table instead of ``[parameters]`` (quantities with units,
-    see :class:`~tunedimpact.units.Design`), grid axes may be design quantities with units
+    see :class:`~tunedimpact.structures.units.Design`), grid axes may be design quantities with units
     (stored in SI), ``speed`` with units instead of ``sigma`` (stored in rpm; σ = Ω/ω₀ per
     point) and ``force_amplitude`` in N or as a moment in N·m; ``[sweep]`` ``sigma`` and
     ``force`` entries may be speeds and forces with units when ω₀ (speeds) or K_tψ₀/L
@@ -408,8 +410,6 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     SpecError
         Naming the offending key.
     """
-    from . import sweeps as _sweeps  # noqa: F401
-
     if not isinstance(data, dict):
         raise SpecError("spec", type(data).__name__, "a TOML table")
     for k in data:
@@ -430,7 +430,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     grid_fields: tuple[str, ...] = GRID_FIELDS
     dims_of: dict[str, str] = {}
     if design is not None:
-        from .units import DESIGN_DIMENSIONS, Design
+        from ..structures.units import DESIGN_DIMENSIONS, Design
 
         if not isinstance(design, dict):
             raise SpecError("design", design, "a table of physical quantities")
@@ -649,7 +649,7 @@ def _derived_outputs(spec: StudySpec) -> dict[str, tuple[tuple[str, ...], tuple[
     grid point has (μ, ñ, γ, and f, σ or the speed for a physical design) and, for a design
     with a rattle angle, every result in units of ψ₀ also as an angle [deg] and, for the
     blade, a tip displacement [mm]. ``{name: (extra dims, shape, attrs)}``."""
-    from ._labels import SCALES, cf_attrs
+    from .._labels import SCALES, cf_attrs
 
     out: dict[str, tuple[tuple[str, ...], tuple[int, ...], dict]] = {
         "mu": ((), (), cf_attrs("mass ratio μ = m/M at the grid point")),
@@ -679,7 +679,7 @@ def _derived_outputs(spec: StudySpec) -> dict[str, tuple[tuple[str, ...], tuple[
 
 
 def _derived_values(name: str, p: Parameters, sigma, design, values: dict) -> Any:
-    from .units import physical_angle, speed_from_sigma, tip_displacement
+    from ..structures.units import physical_angle, speed_from_sigma, tip_displacement
 
     if name == "mu":
         return p.mass_ratio
@@ -730,7 +730,7 @@ def _create_store(spec: StudySpec, path: Path):
 
     an = ANALYSES[spec.analysis]
     outs = an.outputs(spec.sweep, spec.options)
-    from .outputs import remove_store, store_marker_attrs
+    from ..outputs import remove_store, store_marker_attrs
 
     tmp = path.with_name(path.name + ".creating")
     if tmp.exists():
@@ -741,8 +741,8 @@ def _create_store(spec: StudySpec, path: Path):
     root.attrs.update(store_marker_attrs(spec.digest))
     dims = spec.dims
     chunks_grid = (1,) * (len(dims) - 1) + (spec.block,)
-    from ._labels import cf_attrs
-    from .units import DESIGN_DIMENSIONS, SI_UNITS
+    from .._labels import cf_attrs
+    from ..structures.units import DESIGN_DIMENSIONS, SI_UNITS
 
     for name, axis in spec.grid.items():
         a = root.create_array(name, shape=axis.shape, dtype="f8", dimension_names=[name])
@@ -834,7 +834,7 @@ def _physical_sweep_coords(spec: StudySpec, output_axes: set[str]):
     whole study; none otherwise."""
     if spec.design is None:
         return []
-    from .units import physical_force, speed_from_sigma
+    from ..structures.units import physical_force, speed_from_sigma
 
     out = []
     try:
@@ -928,7 +928,7 @@ def run_study(
         On SIGINT/SIGTERM (or a KeyboardInterrupt); its ``detail`` says how many blocks are
         saved. Running again resumes.
     """
-    from .outputs import Interrupted, check_store, interrupt_caught
+    from ..outputs import Interrupted, check_store, interrupt_caught
 
     path = check_store(store, "store", overwrite=overwrite)
     target = path
@@ -959,7 +959,7 @@ def run_study(
 
 def _prepare_store(spec: StudySpec, path: Path, overwrite: bool) -> Path:
     """The store to fill: ``path``, or with ``overwrite`` a new one beside an existing one."""
-    from .outputs import check_store, remove_store
+    from ..outputs import check_store, remove_store
 
     target = path
     if overwrite and path.is_dir() and any(path.iterdir()):
@@ -979,7 +979,7 @@ def _fill_store(spec, target: Path, executor, progress, log, counter: list[int])
     """Compute and store every missing block; ``counter`` = [blocks saved, blocks]."""
     import zarr
 
-    from .outputs import allow_interrupts, take_interrupt
+    from ..outputs import allow_interrupts, take_interrupt
 
     root = zarr.open_group(str(target), mode="r+")
     if root.attrs.get("spec_sha256") != spec.digest:
@@ -1038,7 +1038,7 @@ def _fill_store(spec, target: Path, executor, progress, log, counter: list[int])
 
 def _swap_in(new: Path, path: Path) -> None:
     """Replace the store ``path`` by the complete store ``new`` (two renames, then delete)."""
-    from .outputs import remove_store
+    from ..outputs import remove_store
 
     old = path.with_name(path.name + _OLD_SUFFIX)
     if old.exists():
@@ -1053,7 +1053,7 @@ _NEW_SUFFIX, _OLD_SUFFIX = ".tunedimpact-new", ".tunedimpact-old"
 
 
 def _store_digest(path: Path) -> str | None:
-    from .outputs import store_marker
+    from ..outputs import store_marker
 
     return (store_marker(path) or {}).get("spec_sha256")
 
@@ -1305,7 +1305,7 @@ def _modes_outputs(sweep, options):
 
 
 def _modes_compute(p: Parameters, sigma, sweep, options):
-    from .model import modes
+    from ..structures.parameters import modes
 
     w, _phi = modes(p, sigma)
     return {"omega1": w[0], "omega2": w[1]}
@@ -1314,3 +1314,40 @@ def _modes_compute(p: Parameters, sigma, sweep, options):
 register_analysis(
     Analysis("modes", _modes_compute, _modes_outputs, needs_sigma=True)
 )
+
+
+def study_plan(spec: StudySpec, workers: int | None = None) -> Plan:
+    """What a study will compute and the memory of its result, before it starts.
+
+    Parameters
+    ----------
+    spec : tunedimpact.studies.study.StudySpec
+        A validated spec.
+    workers : int, optional
+        Blocks computed at the same time (each holds its block's result); default 1.
+
+    Returns
+    -------
+    tunedimpact.budget.Plan
+        ``memory`` counts the result loaded at the end
+        (:data:`~tunedimpact.budget.STUDY_LOAD_FACTOR` × stored bytes per point × points) and
+        the blocks held by the workers.
+    """
+    outs = ANALYSES[spec.analysis].outputs(spec.sweep, spec.options)
+    per_point = 8 * sum(math.prod(shape) for _dims, shape, _attrs in outs.values())
+    per_point += STUDY_POINT_OVERHEAD
+    npoints = math.prod(spec.shape)
+    last = spec.shape[-1]
+    nblocks = (npoints // last) * math.ceil(last / spec.block)
+    w = max(1, int(workers or 1))
+    memory = STUDY_LOAD_FACTOR * per_point * (npoints + w * spec.block)
+    return Plan(
+        "study",
+        f"{spec.analysis} at {count(npoints)} points "
+        f"({' × '.join(str(n) for n in spec.shape)}) in {count(nblocks)} blocks of "
+        f"{spec.block} on {w} worker{'s' if w > 1 else ''}",
+        memory,
+        f"{STUDY_LOAD_FACTOR} × {per_point} B per point × ({npoints} points + {w} × "
+        f"{spec.block} in the workers)",
+        large=True,
+    )

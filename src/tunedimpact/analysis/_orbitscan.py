@@ -4,8 +4,8 @@ Every quantity of a free flight is an exponential-trigonometric sum
 
     q(τ) = Re Σ_k d_k e^{λ_k(τ−τ₀)} + Re(p e^{iωτ}),
 
-(see :mod:`tunedimpact.flight`). These kernels run the guaranteed crossing search of
-:func:`tunedimpact.flight.first_crossing_kernel` over a batch of flights:
+(see :mod:`tunedimpact.engine.flight`). These kernels run the guaranteed crossing search of
+:func:`tunedimpact.engine.flight.first_crossing_kernel` over a batch of flights:
 
 * on y itself with both stops, departing from y = +1 — Eq. (16), no stop reached strictly
   inside the flight;
@@ -21,7 +21,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .flight import (
+from ..engine.flight import (
     EXIT_NONE,
     EXIT_STEPS,
     EXIT_STICK,

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_variable
-from .model import (
+from .._labels import cf_variable
+from ..structures.parameters import (
     ParameterError,
     Parameters,
     check_range,
@@ -627,7 +627,7 @@ def complex_amplitudes(
     Parameters
     ----------
     p : Parameters
-        Uses ``p.damping`` (ζ₁, ζ₂) through :func:`tunedimpact.model.damping_matrix`; with
+        Uses ``p.damping`` (ζ₁, ζ₂) through :func:`tunedimpact.structures.parameters.damping_matrix`; with
         zero damping the result is the real closed form of :func:`steady_state`. Damping
         needs μ > 0 (the modes are mass-normalised).
     sigma : float or array_like
@@ -691,7 +691,7 @@ def critical_force(p: Parameters, sigma: Any, *, damped: bool | None = None) -> 
     with impacting ones.
 
     One rule everywhere (this function, :func:`linear_response` ``f_cr`` and
-    :func:`tunedimpact.orbits.response_curve` ``f_cr``): |Y| is that of the parameters'
+    :func:`tunedimpact.analysis.orbits.response_curve` ``f_cr``): |Y| is that of the parameters'
     own damping ``p.damping``, so undamped parameters give Eq. (11) and damped ones the
     damped amplitude. ``damped`` overrides this explicitly. Near a resonance the two
     readings differ by orders of magnitude (the undamped f_cr is 0 there).

@@ -1,8 +1,8 @@
 """Linear (non-impacting) analysis of any rotating structure.
 
-This is :mod:`tunedimpact.linear` for a :class:`~tunedimpact.structures.Structure` with any
+This is :mod:`tunedimpact.analysis.linear` for a :class:`~tunedimpact.structures.Structure` with any
 number N of coordinates; for the paper's blade (:func:`~tunedimpact.structures.paper_blade`)
-every result equals the closed forms of :mod:`tunedimpact.linear` to rounding (tested to
+every result equals the closed forms of :mod:`tunedimpact.analysis.linear` to rounding (tested to
 1e-13; the forced amplitudes close to a resonance only to the conditioning of the float
 matrices, ε·κ_G·s_r/|s − s_r| with κ_G the cancellation in K₁ − n²M, which the factored
 closed forms avoid — docs/theory.md, "Rotating structures"). It lives at the top level of the package for now and moves to ``analysis/`` when
@@ -15,7 +15,7 @@ over σ), with
 
 Frequencies and modes
     K(σ)φ = ω²Mφ, a generalised symmetric eigenproblem, reduced with the Cholesky factor of
-    M (:func:`tunedimpact.model.mass_normalised_modes`). Mode shapes are normalised on a
+    M (:func:`tunedimpact.structures.parameters.mass_normalised_modes`). Mode shapes are normalised on a
     constrained coordinate j (φ_j = 1): the paper's modal ratios rᵢ = (x/y)ᵢ are the blade
     components of those shapes.
 Resonance speeds
@@ -52,16 +52,16 @@ import numpy as np
 import scipy.linalg
 import xarray as xr
 
-from ._labels import cf_variable
-from .linear import _merge_intervals
-from .model import (
+from .._labels import cf_variable
+from ..structures import Structure, TuningFamily
+from ..structures.parameters import (
     ParameterError,
     check_range,
     check_sigma,
     check_speed_interval,
     mass_normalised_modes,
 )
-from .structures import Structure, TuningFamily
+from .linear import _merge_intervals
 
 __all__ = [
     "campbell",
@@ -133,7 +133,7 @@ def mode_shapes(structure: Structure, sigma: Any, *, coordinate: int | None = No
     coordinate : int, optional
         The coordinate j on which every shape is 1 (default: the first constrained one, or
         0). For the paper's blade, column i of the shapes is ((x/y)ᵢ, 1), so row 0 holds the
-        modal ratios r₁, r₂ of :func:`tunedimpact.linear.modal_ratios`.
+        modal ratios r₁, r₂ of :func:`tunedimpact.analysis.linear.modal_ratios`.
 
     Returns
     -------
@@ -475,7 +475,7 @@ def no_resonance_band(family: TuningFamily, *, order: Any = None
     intervals are closed); an edge between two resonant intervals is kept as a single point
     where :func:`resonance_speeds` finds no root left there. For the paper's blade
     (:func:`~tunedimpact.structures.paper_blade_tuning`) this is
-    :func:`tunedimpact.linear.no_resonance_band`.
+    :func:`tunedimpact.analysis.linear.no_resonance_band`.
 
     Parameters
     ----------
@@ -708,7 +708,7 @@ def _rest_limit(structure: Structure, f: np.ndarray, damped: bool) -> np.ndarray
     (no static equilibrium) or Q_nᵀGQ_n is singular. With damping the limit depends on how
     the damping of the modes that become rigid at σ = 0 vanishes with σ (for modal damping
     2ζω C-terms of order σ, competing with σ²G): NaN, as the closed forms of
-    :mod:`tunedimpact.linear` give there.
+    :mod:`tunedimpact.analysis.linear` give there.
     """
     if damped:
         return np.full(f.shape, np.nan + 0j)
@@ -733,7 +733,7 @@ def critical_force(structure: Structure, sigma: Any, *, damped: bool | None = No
     the nearer stop of coordinate j when a = a_cr,j = gap_j / |Z_j(a = 1)|.
 
     For the paper's blade (gap 1, a = f) this is f_cr = f/|Y| of
-    :func:`tunedimpact.linear.critical_force`.
+    :func:`tunedimpact.analysis.linear.critical_force`.
 
     Parameters
     ----------
@@ -743,7 +743,7 @@ def critical_force(structure: Structure, sigma: Any, *, damped: bool | None = No
         σ ≥ 0.
     damped : bool, optional
         None (default): the amplitudes with the structure's own damping (undamped ones when
-        it has none), the rule of :func:`tunedimpact.linear.critical_force`. True: damped
+        it has none), the rule of :func:`tunedimpact.analysis.linear.critical_force`. True: damped
         (:func:`complex_amplitudes`). False: undamped (:func:`steady_state`), whatever the
         damping.
 
@@ -787,9 +787,9 @@ def locked_response(structure: Structure, sigma: Any, *, zeta: float | None = No
     Returns
     -------
     ndarray of complex, shape ``sigma.shape + (N_free,)``
-        For the paper, X_ref of :func:`tunedimpact.linear.locked_response`.
+        For the paper, X_ref of :func:`tunedimpact.analysis.linear.locked_response`.
     """
-    from .model import modal_damping_matrix
+    from ..structures.parameters import modal_damping_matrix
 
     fr, _ = _split(structure)
     a = structure.forcing.amplitude if amplitude is None else check_range(

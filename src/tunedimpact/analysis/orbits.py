@@ -1,9 +1,9 @@
 """Impacting periodic orbits: symmetric ones from the matching conditions, any other by Newton.
 
-Every function takes the paper's :class:`~tunedimpact.model.Parameters` or a
+Every function takes the paper's :class:`~tunedimpact.structures.parameters.Parameters` or a
 :class:`~tunedimpact.structures.Structure`. For symmetric orbits only the σ-only step differs
 (:class:`_Batch`: the closed form below for Parameters,
-:func:`tunedimpact.structural_orbits.structure_batch` for a structure, whose module notes say
+:func:`tunedimpact.analysis.structural_orbits.structure_batch` for a structure, whose module notes say
 why the paper keeps its own); the quadratic, the flight checks and extrema, the saltation
 matrices, multipliers and the stable/neutral rule are one code for both, and so are the
 shooting (:func:`periodic_orbit`, :func:`follow_branch`, :func:`bifurcating_orbit`) and
@@ -13,7 +13,7 @@ Symmetric orbits (paper Section 4)
 ----------------------------------
 Start just after an impact at y = +1 at time τ₀ with state s₀ = (x₀, 1, ẋ₀, ẏ₀), fly for
 Δ = N·T/2 (T = 2π/(nσ), N odd) and impact at y = −1. With the impact law in its general form
-z'⁺ = z'⁻ − (1+e) ẏ⁻ u (u = :func:`tunedimpact.model.impact_direction`, so the pivot law works
+z'⁺ = z'⁻ − (1+e) ẏ⁻ u (u = :func:`tunedimpact.structures.parameters.impact_direction`, so the pivot law works
 too) the orbit is symmetric when the state just after that impact is −s₀. Calling v = ẏ⁻ the
 absorber velocity just before it, the post-impact absorber velocity is −ev, hence ẏ₀ = e v,
 and the conditions read
@@ -39,8 +39,8 @@ so every symmetric orbit is found: none, or two (both roots), each with its phas
 nστ₀ = atan2(sin, cos) in the right quadrant. The discriminant is D₀ + |k_u|² f²: only the
 last step depends on f, and σ-only work is shared by all force levels.
 
-Non-penetration (Eq. 16) uses the guaranteed crossing search of :mod:`tunedimpact.flight`,
-peaks the zeros of ẋ and ẏ (:mod:`tunedimpact._orbitscan`).
+Non-penetration (Eq. 16) uses the guaranteed crossing search of :mod:`tunedimpact.engine.flight`,
+peaks the zeros of ẋ and ẏ (:mod:`tunedimpact.analysis._orbitscan`).
 
 Stability: monodromy with saltation
 -----------------------------------
@@ -84,10 +84,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._labels import cf_attrs, cf_variable
-from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
-from .flight import FlightModel, LinearSystem
-from .model import (
+from .._labels import cf_attrs, cf_variable
+from ..engine.flight import FlightModel, LinearSystem
+from ..structures.parameters import (
     ParameterError,
     Parameters,
     check_range,
@@ -98,6 +97,7 @@ from .model import (
     modes,
     stiffness_matrix,
 )
+from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
 
 __all__ = [
     "BIFURCATION_KINDS",
@@ -162,7 +162,7 @@ class _Batch:
 
     Two builders fill it: :func:`_batch` for the paper's :class:`Parameters` (closed-form
     modal transition and the cofactor elimination) and
-    :func:`tunedimpact.structural_orbits.structure_batch` for any symmetric structure
+    :func:`tunedimpact.analysis.structural_orbits.structure_batch` for any symmetric structure
     (eigen-decomposition of A and the SVD). Everything after it — the quadratic, the flight
     checks and extrema, the saltation matrices and multipliers, the stability flags — is
     the one code of this module. Unknowns ξ = (z₀ without z_j, z'₀ without z'_j, v,
@@ -780,7 +780,7 @@ def _matching_system(b: _Batch, k: int) -> tuple[np.ndarray, np.ndarray]:
 # response curves
 # ---------------------------------------------------------------------------------------
 def _is_structure(system: Any) -> bool:
-    from .structures import Structure
+    from ..structures import Structure
 
     return isinstance(system, Structure)
 
@@ -850,11 +850,11 @@ def response_curve(
     params : Parameters or Structure
         The paper's parameters, or any structure with the half-period symmetry (one
         constrained coordinate with stops ±b,
-        :func:`tunedimpact.structural_orbits.check_symmetric`): its curve is
-        :func:`tunedimpact.structural_orbits.symmetric_orbits` with the linear references (``state0``, ``v``, ``peak`` and
+        :func:`tunedimpact.analysis.structural_orbits.check_symmetric`): its curve is
+        :func:`tunedimpact.analysis.structural_orbits.symmetric_orbits` with the linear references (``state0``, ``v``, ``peak`` and
         ``loop`` by the structure's coordinates, ``Z_linear``, ``Z_locked``, ``a_cr``), with
         the same flags and multipliers; a paper_blade structure gives the paper's orbits
-        (the σ-only work differs by rounding, module :mod:`tunedimpact.structural_orbits`).
+        (the σ-only work differs by rounding, module :mod:`tunedimpact.analysis.structural_orbits`).
     sigma : array_like
         σ > 0, one-dimensional.
     forces : float or array_like, optional
@@ -878,7 +878,7 @@ def response_curve(
         ``multiplier_real`` / ``multiplier_imag``. Linear references on ``sigma`` (and
         ``force``): ``X_linear``, ``Y_linear`` (non-impacting amplitudes |X|, |Y|),
         ``f_cr`` (impact threshold f/|Y| with the parameters' damping, the rule of
-        :func:`tunedimpact.linear.critical_force`), ``impacts_required`` (|Y| > 1),
+        :func:`tunedimpact.analysis.linear.critical_force`), ``impacts_required`` (|Y| > 1),
         ``X_locked`` (absorber-locked |x|, Section 3.1).
     """
     from . import linear
@@ -1014,7 +1014,7 @@ def locate_bifurcations(
     ----------
     params : Parameters or Structure
         The paper's parameters, or any structure with the half-period symmetry
-        (:func:`tunedimpact.structural_orbits.check_symmetric`); for a structure the
+        (:func:`tunedimpact.analysis.structural_orbits.check_symmetric`); for a structure the
         velocity is z'_j⁻, the loop |z_j| and the linear check |Z_j(σ)| = b.
     sigma : array_like
         Increasing grid, fine enough to separate neighbouring events.
@@ -1239,14 +1239,14 @@ def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
     s⁺ = R s⁻, and the impact surface h = z_j − stop, so ∇h = e_j and ∇h·F⁻ = z'_j⁻. It maps
     a perturbation of the state just before the impact to the perturbation just after it,
     accounting for the shift of the impact time; the Floquet multipliers of
-    :mod:`tunedimpact.orbits` (symmetric orbits and shooting) and the Lyapunov exponent of
-    :func:`tunedimpact.sweeps.lyapunov_exponent` are products of S and flight transitions.
+    :mod:`tunedimpact.analysis.orbits` (symmetric orbits and shooting) and the Lyapunov exponent of
+    :func:`tunedimpact.analysis.sweeps.lyapunov_exponent` are products of S and flight transitions.
 
     Parameters
     ----------
-    flight_model : tunedimpact.flight.FlightModel
+    flight_model : tunedimpact.engine.flight.FlightModel
         The flight of the system at the rotor speed (A, b, ω, phase, and the impact law of
-        its :class:`~tunedimpact.flight.LinearSystem`, which defines R).
+        its :class:`~tunedimpact.engine.flight.LinearSystem`, which defines R).
     params : Parameters, Structure, LinearSystem or None
         What the flight model was built from (the paper's parameters, a structure, or the
         structure at σ, ``structure.at(σ)``); its restitution must be the flight model's.
@@ -1419,7 +1419,7 @@ def periodic_orbit(
         σ > 0.
     guess : Orbit, SteadyState, dict or tuple
         Seed: a neighbouring :class:`Orbit` (e.g. at a nearby σ), a periodic
-        :class:`tunedimpact.simulate.SteadyState` (its last period of impacts), or post-impact data
+        :class:`tunedimpact.engine.simulate.SteadyState` (its last period of impacts), or post-impact data
         ``(times, states, stops, periods)`` — e.g. the impacts of one cycle of a simulated
         steady state. ``states`` rows are (z, z') just after each impact ((x, y, ẋ, ẏ) for
         the paper), shape (k, 2N).

@@ -1,0 +1,7 @@
+"""Analyses of a structure: linear response, periodic orbits, sweeps and peak response.
+
+Each module takes the paper's :class:`~tunedimpact.structures.parameters.Parameters` or a
+:class:`~tunedimpact.structures.Structure` and calls the engine below it. The study engine
+learns of the analyses it can run from :mod:`~tunedimpact.analysis.registry`, which the package
+imports; :mod:`tunedimpact.studies` never imports this folder.
+"""

@@ -1,0 +1,188 @@
+"""Registration of the analyses a study can run (the one bridge from analysis to studies).
+
+The study engine (:mod:`tunedimpact.studies.study`) runs analyses by name from its registry
+:data:`~tunedimpact.studies.study.ANALYSES` and imports none of them; this module, imported by
+the package ``__init__``, adds the analyses of this folder to it: ``peak_response``,
+``bifurcation`` and ``symmetric_orbit``. Each registers a check of its sweep and options (raising
+:class:`~tunedimpact.studies.study.SpecError` naming the key), the outputs per point, the
+compute function and its extra coordinates. The functions live at module level so that Dask
+workers unpickle them by their module path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._labels import cf_attrs
+from ..budget import MAX_PERIODS, MAX_RECORD_IMPACTS, MAX_TRANSIENT_IMPACTS
+from ..structures.parameters import ParameterError, Parameters
+from ..studies.study import Analysis, SpecError, register_analysis
+from .sweeps import (
+    DIRECTIONS,
+    LOCKED_DAMPING,
+    PEAK_GRID_TOLERANCE,
+    PEAK_METHODS,
+    PEAK_TOLERANCE,
+    READING_STATUS,
+    bifurcation_diagram,
+    peak_response,
+)
+
+
+def _study_sweep_sigma(sweep: dict) -> np.ndarray:
+    sig = np.asarray(sweep["sigma"], dtype=float)
+    if not np.all(sig > 0) or (sig.size > 1 and not np.all(np.diff(sig) > 0)):
+        raise SpecError("sweep.sigma", sig.tolist()[:4], "strictly increasing speeds > 0")
+    return sig
+
+
+def _peak_check(sweep: dict, options: dict) -> None:
+    _study_sweep_sigma(sweep)
+    fs = np.asarray(sweep["force"], dtype=float)
+    if not np.all(fs >= 0):
+        raise SpecError("sweep.force", fs.tolist()[:4], "force levels >= 0")
+    if options["method"] not in PEAK_METHODS:
+        raise SpecError("options.method", options["method"], f"one of {PEAK_METHODS}")
+    if not 0.0 <= options["locked_damping"] < 1.0:
+        raise SpecError("options.locked_damping", options["locked_damping"], "in [0, 1)")
+
+    for key, lo in (("transient_periods", 1), ("record_periods", 1)):
+        if not lo <= options[key] <= MAX_PERIODS:
+            raise SpecError(f"options.{key}", options[key], f"an integer in [{lo}, {MAX_PERIODS}]")
+
+
+def _peak_outputs(sweep: dict, options: dict) -> dict:
+    _peak_check(sweep, options)
+    nf = len(sweep["force"])
+
+    def a(ln: str) -> dict:
+        return cf_attrs(ln, "psi0")
+
+    outs = {"x_max_locked": (("force",), (nf,), a("peak |x| with the absorber locked"))}
+    if options["method"] == "orbits":
+        outs["x_max_periodic"] = (("force",), (nf,), a("peak |x|, paper's reading"))
+        outs["x_max_physical"] = (("force",), (nf,), a("peak |x|, stable and physical orbits"))
+        outs["x_max_linear"] = (("force",), (nf,), a("peak |x| of the non-impacting response"))
+    else:
+        outs["x_max_simulated"] = (("force",), (nf,), a("simulated peak |x|"))
+        outs["peak_change"] = (("force",), (nf,), cf_attrs(
+            "relative change of the simulated peak from the first to the second half of the "
+            "records"))
+        outs["grid_change"] = (("force",), (nf,), cf_attrs(
+            "relative difference of the simulated peaks over the even and the odd σ points"))
+    outs["x_max_recommended"] = (("force",), (nf,), a(
+        "recommended peak |x|: the simulated peak where converged, NaN otherwise"))
+    outs["reading_status"] = (("force",), (nf,), {
+        "long_name": "status of the recommended reading", "units": "1",
+        "flag_values": sorted(READING_STATUS),
+        "flag_meanings": " ".join(READING_STATUS[k] for k in sorted(READING_STATUS)),
+        "comment": f"converged: the simulated peaks over the two halves of each record differ "
+                   f"by at most {PEAK_TOLERANCE:g} and over the even and odd σ points by at "
+                   f"most {PEAK_GRID_TOLERANCE:g} of the peak, the transient lasts at least "
+                   "4/(2πζ₁) periods (never undamped), no record cut short; the "
+                   "orbit method recommends no number (docs/theory.md, 'Which number is the "
+                   "design answer')"})
+    return outs
+
+
+def _peak_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    ds = peak_response(p, sweep["force"], _study_sweep_sigma(sweep), options["method"],
+                       locked_damping=options["locked_damping"],
+                       transient_periods=options["transient_periods"],
+                       record_periods=options["record_periods"])
+    return {k: ds[k].values for k in _peak_outputs(sweep, options)}
+
+
+def _peak_coords(sweep: dict, options: dict) -> dict:
+    return {"force": np.asarray(sweep["force"], dtype=float)}
+
+
+def _bif_check(sweep: dict, options: dict) -> None:
+    _study_sweep_sigma(sweep)
+    if options["direction"] not in DIRECTIONS:
+        raise SpecError("options.direction", options["direction"], f"one of {DIRECTIONS}")
+
+    if not 0 <= options["transient_impacts"] <= MAX_TRANSIENT_IMPACTS:
+        raise SpecError("options.transient_impacts", options["transient_impacts"],
+                        f"an integer in [0, {MAX_TRANSIENT_IMPACTS}]")
+    if not 3 <= options["record_impacts"] <= MAX_RECORD_IMPACTS:
+        raise SpecError("options.record_impacts", options["record_impacts"],
+                        f"an integer in [3, {MAX_RECORD_IMPACTS}]")
+
+
+def _bif_outputs(sweep: dict, options: dict) -> dict:
+    _bif_check(sweep, options)
+    nd = 2 if options["direction"] == "both" else 1
+    ns = len(sweep["sigma"])
+    nr = options["record_impacts"]
+    per = (("sweep", "sigma"), (nd, ns))
+    return {
+        "x": (("sweep", "sigma", "point"), (nd, ns, nr),
+              cf_attrs("blade angle x at impacts at y = +1", "psi0")),
+        "n_points": (*per, cf_attrs("Poincaré points recorded")),
+        "chatter": (*per, cf_attrs("chatter in the window (0/1)")),
+        "sticking": (*per, cf_attrs("sticking in the window (0/1)")),
+        "lyapunov": (*per, cf_attrs("largest Lyapunov exponent", "1/T")),
+        "x_spread": (*per, cf_attrs("max - min of the Poincaré x", "psi0")),
+    }
+
+
+def _bif_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    ds = bifurcation_diagram(p, _study_sweep_sigma(sweep), options["direction"],
+                             options["transient_impacts"], options["record_impacts"])
+    return {k: ds[k].values.astype(float) for k in _bif_outputs(sweep, options)}
+
+
+def _bif_coords(sweep: dict, options: dict) -> dict:
+    # Only numeric extra axes can be stored (f8); the sweep order is up, down for "both".
+    return {"sigma": np.asarray(sweep["sigma"], dtype=float),
+            "point": np.arange(options["record_impacts"], dtype=float)}
+
+
+def _orbit_outputs(sweep: dict, options: dict) -> dict:
+    b = (("branch",), (2,))
+    return {
+        "peak_x": (*b, cf_attrs("peak |x| over the cycle", "psi0")),
+        "x0": (*b, cf_attrs("x just after the impact at y = +1", "psi0")),
+        "phase": (*b, cf_attrs("forcing phase nστ₀ mod 2π", "rad")),
+        "peak_y": (*b, cf_attrs("peak |y| (> 1: penetrating)", "psi0")),
+        "physical": (*b, cf_attrs("non-penetrating and sign conditions (0/1)")),
+        "stable": (*b, cf_attrs("Floquet-stable (0/1)")),
+        "max_multiplier": (*b, cf_attrs("largest Floquet multiplier modulus")),
+        "X_linear": ((), (), cf_attrs("non-impacting |X|", "psi0")),
+        "f_cr": ((), (), cf_attrs("impact threshold f_cr")),
+    }
+
+
+def _orbit_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+    from .orbits import response_curve
+
+    if not sigma or sigma <= 0:
+        raise ParameterError("sigma", sigma, "> 0 for impacting orbits")
+    ds = response_curve(p, [sigma], period=options["period"]).isel(sigma=0)
+    out = {k: ds[k].values.astype(float) for k in ("peak_x", "x0", "phase", "peak_y",
+                                                     "physical", "stable", "max_multiplier")}
+    out["X_linear"] = float(ds["X_linear"])
+    out["f_cr"] = float(ds["f_cr"])
+    return out
+
+
+def _register() -> None:
+    register_analysis(Analysis(
+        "peak_response", _peak_compute, _peak_outputs, needs_sigma=False,
+        options={"method": "orbits", "locked_damping": LOCKED_DAMPING,
+                 "transient_periods": 800, "record_periods": 200},
+        coords=_peak_coords, sweep_keys=("sigma", "force"),
+    ))
+    register_analysis(Analysis(
+        "bifurcation", _bif_compute, _bif_outputs, needs_sigma=False,
+        options={"direction": "both", "transient_impacts": 2000, "record_impacts": 200},
+        coords=_bif_coords, sweep_keys=("sigma",),
+    ))
+    register_analysis(Analysis(
+        "symmetric_orbit", _orbit_compute, _orbit_outputs, needs_sigma=True,
+        options={"period": 1}, coords=None,
+    ))
+
+
+_register()
