@@ -27,7 +27,8 @@ import numpy as np
 from scipy.optimize import fsolve
 
 from tunedimpact.analysis.orbits import response_curve
-from tunedimpact.engine.flight import FlightModel, LinearSystem
+from tunedimpact.engine.flight import FlightModel
+from tunedimpact.structures import LinearSystem
 from tunedimpact.structures.parameters import Parameters, impact_direction
 
 PARAMS = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,

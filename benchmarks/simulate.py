@@ -25,8 +25,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from tunedimpact import Parameters
-from tunedimpact.engine.flight import LinearSystem
 from tunedimpact.engine.simulate import HybridModel, simulate
+from tunedimpact.structures import LinearSystem
 
 SEPARATION = 1e-6
 

@@ -1,4 +1,4 @@
-"""Periodic impacting orbits (orbits.py): matching conditions, stability, bifurcations.
+"""Periodic impacting orbits (analysis/orbits.py): matching conditions, stability, bifurcations.
 
 Parameters are the paper's Fig. 8/9 set (μ = 0.024, α = 0.84, δ = 0.67, ñ = 3.007, n = 3,
 e = 0.8, f = 0.005) unless stated.
@@ -23,7 +23,8 @@ from tunedimpact.analysis.orbits import (
     response_curve,
     symmetric_orbits,
 )
-from tunedimpact.engine.flight import FlightModel, LinearSystem
+from tunedimpact.engine.flight import FlightModel
+from tunedimpact.structures import LinearSystem
 from tunedimpact.structures.parameters import ParameterError, Parameters, impact_direction
 
 P9 = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,

@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from tunedimpact import Parameters, energy, mass_matrix, stiffness_matrix
-from tunedimpact.engine.flight import FlightModel, LinearSystem, first_crossing
+from tunedimpact.engine.flight import FlightModel, first_crossing
 from tunedimpact.engine.simulate import (
     HybridModel,
     Status,
@@ -22,6 +22,7 @@ from tunedimpact.engine.simulate import (
     simulate,
     steady_state,
 )
+from tunedimpact.structures import LinearSystem
 from tunedimpact.structures.parameters import ParameterError
 
 FIG7 = Parameters(restitution=0.5, force=0.01, damping=0.01)

@@ -3,7 +3,7 @@
 For the paper's blade the generic construction equals ``orbits.response_curve`` (flags
 identical, values to rounding). For a 3- and a 5-DOF flexible blade with an absorber it is
 checked against three independent computations: a time-domain Newton shooting on the exact
-flight (``flight.FlightModel``), long simulations from the orbit's initial state (1,000
+flight (``engine.flight.FlightModel``), long simulations from the orbit's initial state (1,000
 impacts), and the eigenvalues of the finite-difference Jacobian of the simulated half map.
 """
 

@@ -40,7 +40,6 @@ from .analysis.sweeps import bifurcation_diagram as bifurcation_diagram
 from .analysis.sweeps import lyapunov_exponent as lyapunov_exponent
 from .analysis.sweeps import peak_grid as peak_grid
 from .analysis.sweeps import peak_response as peak_response
-from .engine.flight import LinearSystem as LinearSystem
 from .engine.simulate import HybridModel as HybridModel
 from .engine.simulate import Simulation as Simulation
 from .engine.simulate import Status as SimulationStatus
@@ -49,6 +48,7 @@ from .engine.simulate import impact_map as impact_map
 from .engine.simulate import simulate as simulate
 from .engine.simulate import steady_state as simulated_steady_state
 from .structures import EngineOrderForcing as EngineOrderForcing
+from .structures import LinearSystem as LinearSystem
 from .structures import Stops as Stops
 from .structures import Structure as Structure
 from .structures import TuningFamily as TuningFamily

@@ -85,7 +85,8 @@ import numpy as np
 import xarray as xr
 
 from .._labels import cf_attrs, cf_variable
-from ..engine.flight import FlightModel, LinearSystem
+from ..engine.flight import FlightModel
+from ..structures import LinearSystem
 from ..structures.parameters import (
     ParameterError,
     Parameters,
@@ -1246,7 +1247,7 @@ def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
     ----------
     flight_model : tunedimpact.engine.flight.FlightModel
         The flight of the system at the rotor speed (A, b, ω, phase, and the impact law of
-        its :class:`~tunedimpact.engine.flight.LinearSystem`, which defines R).
+        its :class:`~tunedimpact.structures.LinearSystem`, which defines R).
     params : Parameters, Structure, LinearSystem or None
         What the flight model was built from (the paper's parameters, a structure, or the
         structure at σ, ``structure.at(σ)``); its restitution must be the flight model's.

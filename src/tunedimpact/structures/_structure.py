@@ -6,7 +6,7 @@ A :class:`Structure` is everything that is *modelled*: N coordinates with names 
 
 and the coordinates limited by stops with their impact laws. The analyses (linear analysis,
 orbits, simulation) take a structure; :meth:`Structure.at` hands one rotor speed to the
-engine as a :class:`~tunedimpact.engine.flight.LinearSystem`.
+engine as a :class:`~tunedimpact.structures.LinearSystem`.
 
 Why K(σ) = K₀ + σ²K₁ always holds: in the frame rotating with the rotor at Ω, the
 centrifugal potential is −½Ω² Σ m r(q)² — quadratic in Ω, and its Hessian at the
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.flight import LinearSystem
+from .linear_system import LinearSystem
 from .parameters import (
     ParameterError,
     check_range,

@@ -58,8 +58,8 @@ def paper_blade(source: Any) -> Structure:
     Parameters
     ----------
     source : Parameters, Design or DesignFile
-        The dimensionless parameters, or a physical design (``units.Design``, or the result
-        of ``units.load_design``) whose :meth:`to_parameters` gives them. Needs μ > 0 (the
+        The dimensionless parameters, or a physical design (``structures.units.Design``, or the result
+        of ``structures.units.load_design``) whose :meth:`to_parameters` gives them. Needs μ > 0 (the
         mass matrix of the bare blade, μ = 0, is singular: use :mod:`tunedimpact.analysis.linear`).
 
     Returns
