@@ -17,12 +17,11 @@ import numpy as np
 import pytest
 
 from tunedimpact import Parameters
+from tunedimpact.analysis.registry import _peak_compute, _peak_outputs
 from tunedimpact.analysis.sweeps import (
     PEAK_GRID_TOLERANCE,
     PEAK_TOLERANCE,
     READING_STATUS,
-    _peak_compute,
-    _peak_outputs,
     _recommend,
     peak_grid,
     peak_response,
