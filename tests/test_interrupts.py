@@ -222,8 +222,8 @@ def test_interrupt_chained_to_a_numba_systemerror_is_the_interrupt(spec, monkeyp
 
     from tunedimpact.cli import main
 
-    study = importlib.import_module("tunedimpact.study")
-    sim = importlib.import_module("tunedimpact.simulate")  # the package's name is the function
+    study = importlib.import_module("tunedimpact.studies.study")
+    sim = importlib.import_module("tunedimpact.engine.simulate")
 
     monkeypatch.chdir(spec)
     monkeypatch.setattr(study, "_compute_block", _interrupt_inside_numba(143))

@@ -96,8 +96,8 @@ def main(argv: list[str] | None = None) -> None:
     argv : list of str, optional
         Arguments (default: ``sys.argv[1:]``).
     """
-    from ..model import ParameterError
     from ..outputs import install_signal_handlers, interrupt_caught, interrupt_cause, saved
+    from ..structures.parameters import ParameterError
 
     args = list(sys.argv[1:] if argv is None else argv)
     saved(reset=True)
