@@ -39,7 +39,12 @@ def _write_generated_pages() -> None:
     import inspect
     import pathlib
 
+    import shutil
+
     here = pathlib.Path(__file__).parent
+    # autosummary's stubs are written afresh: stubs of modules that were moved or removed
+    # would otherwise stay behind (ignored by git) and fail the build.
+    shutil.rmtree(here / "generated", ignore_errors=True)
     names = sorted(tunedimpact.__all__, key=str.lower)
     # Every public module of every layer (structures, engine, analysis, studies, figures …).
     modules = sorted(

@@ -1125,21 +1125,25 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
         # into it (``os.environ.update``), so the config alone does not keep them out.
         cluster = client = None
         try:
+            # Ctrl-C in a terminal reaches the whole process group. SIGINT is blocked in this
+            # thread while the cluster starts: Dask's IO-loop thread, created inside
+            # LocalCluster(), inherits the mask, and so do the threads it starts the workers
+            # from and the worker processes themselves (a signal mask survives fork and
+            # exec), so the workers never react to SIGINT and the main process alone shuts
+            # the cluster down: no traceback from every worker. A SIGINT sent meanwhile is
+            # not lost (as it was when SIGINT was ignored here): it stays pending and reaches
+            # our handler when the block is lifted, inside hold_interrupts.
             with _environ_without(_WORKER_ENV_DROP), hold_interrupts():
-                # ":0": the scheduler's HTTP endpoint on a free port (None means 8787, and a
-                # warning on stderr whenever another cluster has that port).
-                cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0")
-                client = Client(cluster)
-                # Ctrl-C in a terminal reaches the whole process group. The workers are
-                # spawned while this process ignores SIGINT, so they ignore it from their
-                # first instruction on (an ignored signal stays ignored across exec) and the
-                # main process alone shuts the cluster down: no traceback from every worker.
-                # The window is only the spawning itself, not the workers' start.
-                if interrupt_pending() is None:
-                    with _sigint_ignored():
+                with _sigint_blocked():
+                    # ":0": the scheduler's HTTP endpoint on a free port (None means 8787,
+                    # and a warning on stderr whenever another cluster has that port).
+                    cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0")
+                    client = Client(cluster)
+                    if _start_interrupted() is None:
                         cluster.scale(n)
                         _wait_spawned(cluster, n)
+                if interrupt_pending() is None:
                     _wait_connected(client, n)
             yield client.get_executor(pure=False)
         finally:
@@ -1153,19 +1157,32 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
 
 
 @contextmanager
-def _sigint_ignored():
-    """SIGINT ignored inside (main thread only): processes spawned there inherit that."""
+def _sigint_blocked():
+    """SIGINT blocked inside (main thread only); threads and processes started meanwhile
+    inherit that. A SIGINT that arrives inside is delivered when the block is lifted."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _start_interrupted() -> int | None:
+    """The exit code of a signal held while the cluster starts, or None: one taken by the
+    handler (:func:`interrupt_pending`) or a SIGINT still pending behind
+    :func:`_sigint_blocked` (then the workers are not started at all)."""
+    import signal
+
+    code = interrupt_pending()
+    if code is None and signal.SIGINT in signal.sigpending():
+        code = 128 + int(signal.SIGINT)
+    return code
 
 
 def _wait_spawned(cluster, n: int, timeout: float = 60.0) -> None:
@@ -1173,7 +1190,7 @@ def _wait_spawned(cluster, n: int, timeout: float = 60.0) -> None:
     import time
 
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and interrupt_pending() is None:
+    while time.monotonic() < deadline and _start_interrupted() is None:
         pids = [getattr(w, "pid", None) for w in list(cluster.workers.values())]
         if len(pids) >= n and all(pids):
             return
