@@ -7,6 +7,7 @@ Each test sends a real signal to a real ``python -m tunedimpact`` subprocess.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -111,6 +112,33 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def sigint_held(pid: int, tid: int | None = None) -> bool:
+    """SIGINT is blocked or ignored in thread ``tid`` (default: the main thread) of ``pid``."""
+    try:
+        status = Path(f"/proc/{pid}/task/{tid or pid}/status").read_text()
+    except OSError:
+        return False
+    masks = {k: int(v, 16) for k, v in (line.split(":") for line in status.splitlines()
+                                        if line.startswith(("SigBlk:", "SigIgn:")))}
+    bit = 1 << (signal.SIGINT - 1)
+    return bool((masks["SigBlk"] | masks["SigIgn"]) & bit)
+
+
+def in_session(sid: int) -> list[int]:
+    """Live processes of session ``sid`` (a command started with ``start_new_session`` and
+    all it started, also those that outlived it)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if fields[0] != "Z" and int(fields[3]) == sid:
+                pids.append(int(entry.name))
+    return pids
+
+
 @pytest.fixture
 def spec(tmp_path):
     (tmp_path / "spec.toml").write_text(SPEC)
@@ -142,6 +170,9 @@ def test_dask_study_sigterm_and_ctrl_c_shut_the_cluster_down(spec):
     cmd = Command("study", "spec.toml", "--out", store, "--workers", "2", cwd=spec)
     cmd.wait_until(lambda: blocks_done(store) >= 5)
     workers = cmd.children()
+    # a terminal's Ctrl-C must not reach the workers themselves (each would print a traceback)
+    spawned = [p for p in workers if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+    assert len(spawned) == 2 and all(sigint_held(p) for p in spawned)
     elapsed = cmd.signal(signal.SIGTERM)
     m = SAVED.match(the_one_line(cmd, 143))
     assert m and int(m.group(1)) == blocks_done(store)
@@ -159,6 +190,30 @@ def test_dask_study_sigterm_and_ctrl_c_shut_the_cluster_down(spec):
     assert f"resuming {store}: {first} blocks reused" in again.stderr
     assert elapsed < 8, f"took {elapsed:.1f} s to exit"
     assert not any(alive(p) for p in workers)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_dask_study_signal_while_the_cluster_starts(spec, sig, code):
+    # The embedded cluster starts with SIGINT held in the main thread (so that the workers
+    # spawned meanwhile never see a terminal's Ctrl-C); a signal sent then was once lost and
+    # the study ran to its end with exit 0.
+    store = spec / "w.zarr"
+    cmd = Command("study", "spec.toml", "--out", store, cwd=spec)  # default workers
+    try:
+        # after the plan line (the imports are done), the start-up window is where the
+        # main thread holds SIGINT
+        cmd.wait_until(lambda: any(line.startswith("study:") for line in cmd.err))
+        cmd.wait_until(lambda: sigint_held(cmd.proc.pid), timeout=60)
+        elapsed = cmd.signal(sig, group=True)
+        assert the_one_line(cmd, code).startswith("interrupted:")
+        assert elapsed < 15, f"took {elapsed:.1f} s to exit"
+        deadline = time.time() + 10  # killed workers may take a moment to go
+        while in_session(cmd.proc.pid) and time.time() < deadline:
+            time.sleep(0.1)
+        assert in_session(cmd.proc.pid) == [], "processes left behind"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(cmd.proc.pid, signal.SIGKILL)
 
 
 def test_simulate_sigint_and_sigterm(tmp_path):

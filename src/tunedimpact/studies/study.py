@@ -1166,6 +1166,13 @@ def _sigint_blocked():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    from multiprocessing import resource_tracker
+
+    # The first process multiprocessing spawns starts its resource tracker, and that start
+    # *unblocks* SIGINT in the spawning thread (Dask's IO loop) afterwards, so every worker
+    # spawned after it would react to SIGINT again. Started here first, it is not started
+    # (and nothing unblocked) in there.
+    resource_tracker.ensure_running()
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
