@@ -240,8 +240,12 @@ def plot_fig9(ds: xr.Dataset):
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
         kind = str(d["steady_state"].values)
-        label = kind if kind != "periodic" else (
-            f"periodic {int(d['period_impacts'])}/{int(d['period_forcing'])}T")
+        if kind == "periodic":
+            k, m = int(d["period_impacts"]), int(d["period_forcing"])
+            label = (f"periodic, {k} impact{'s' * (k != 1)} per "
+                     + ("forcing period" if m == 1 else f"{m} forcing periods"))
+        else:
+            label = kind.replace("_", " ")
         ax.set_title(f"({'abcdef'[i]}) σ = {float(d['sigma']):g}: {label}", fontsize=9)
         ax.set_xlabel(f"absorber angle y {ANGLE}")
         ax.set_ylabel(f"absorber velocity ẏ {VELOCITY}")
