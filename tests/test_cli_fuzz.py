@@ -12,15 +12,13 @@ job, bounded and announced by the limits of :mod:`tunedimpact.budget` (tested in
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import os
 
+from _cli import run_cli
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from tunedimpact.cli import main
 from tunedimpact.studies.study import MAX_AXIS
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -64,18 +62,6 @@ PARAMETER_OPTIONS = {
     "--order": st.one_of(ANY_FLOAT, st.sampled_from(["3/2", "1/3", "0/1", "-3/2", "1e6"])),
     "--impact-law": st.one_of(st.sampled_from(["paper", "pivot", "PAPER", ""]), GARBAGE),
 }
-
-
-def run_cli(args: list[str]) -> tuple[int, str, str]:
-    """Run ``tunedimpact ARGS`` in this process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as exc:
-            code = 0 if exc.code is None else exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 def check(args: list[str]) -> None:

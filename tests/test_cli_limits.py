@@ -9,30 +9,16 @@ limits they hung or died with a MemoryError traceback.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import subprocess
 import sys
 import time
 
 import pytest
+from _cli import run_cli
 
 from tunedimpact import budget
-from tunedimpact.cli import main
 from tunedimpact.studies.study import MAX_BLOCKS, SpecError, parse_spec
-
-
-def run_cli(args: list[str]) -> tuple[int, str, str]:
-    """``tunedimpact ARGS`` in this process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    code = 0
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            main(list(args))
-        except SystemExit as exc:
-            code = 0 if exc.code is None else exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 def run_sub(args: list[str], timeout: float = 90, env: dict | None = None):

@@ -5,9 +5,9 @@ import math
 from pathlib import Path
 
 import pytest
+from _cli import run_cli
 
 from tunedimpact.analysis.linear import critical_force, no_resonance_band, resonance_speeds
-from tunedimpact.cli import main
 from tunedimpact.cli._common import parameters_from_cli, sigma_from_cli
 from tunedimpact.structures.parameters import ParameterError, Parameters
 from tunedimpact.structures.units import load_design
@@ -16,25 +16,17 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NASA = str(EXAMPLES / "nasa_rig_order3.toml")
 
 
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return info.value.code, out.out, out.err
-
-
-def test_default_table(capsys):
-    code, out, err = run(["linear"], capsys)
+def test_default_table():
+    code, out, err = run_cli(["linear"])
     assert code == 0, err
     (s,) = resonance_speeds(Parameters())
     assert f"{s:.12f}" in out
     assert "2.9664723988" in out and "3.0000000000" in out
 
 
-def test_nasa_design_with_speeds(capsys):
-    code, out, err = run(
-        ["linear", "--design", NASA, "--speed", "900rpm", "--speed", "0.3"], capsys
+def test_nasa_design_with_speeds():
+    code, out, err = run_cli(
+        ["linear", "--design", NASA, "--speed", "900rpm", "--speed", "0.3"]
     )
     assert code == 0, err
     assert "900.00" in out and "rpm" in out
@@ -43,8 +35,8 @@ def test_nasa_design_with_speeds(capsys):
     assert f"{float(fcr):.6g}" in out
 
 
-def test_json_is_parseable_and_consistent(capsys):
-    code, out, err = run(["linear", "--design", NASA, "--json"], capsys)
+def test_json_is_parseable_and_consistent():
+    code, out, err = run_cli(["linear", "--design", NASA, "--json"])
     assert code == 0, err
     data = json.loads(out)
     p = load_design(NASA).parameters
@@ -58,8 +50,8 @@ def test_json_is_parseable_and_consistent(capsys):
     assert data["parameters"]["tuning"] == pytest.approx(p.tuning)
 
 
-def test_json_options_override(capsys):
-    code, out, err = run(
+def test_json_options_override():
+    code, out, err = run_cli(
         [
             "linear",
             "--json",
@@ -71,8 +63,7 @@ def test_json_options_override(capsys):
             "0.01",
             "--zeta2",
             "0.01",
-        ],
-        capsys,
+        ]
     )
     assert code == 0, err
     data = json.loads(out)
@@ -88,9 +79,9 @@ def test_json_options_override(capsys):
     )
 
 
-def test_gamma_option_and_range(capsys):
-    code, out, err = run(
-        ["linear", "--json", "--gamma", "0.16", "--sigma-min", "0.3", "--sigma-max", "0.35"], capsys
+def test_gamma_option_and_range():
+    code, out, err = run_cli(
+        ["linear", "--json", "--gamma", "0.16", "--sigma-min", "0.3", "--sigma-max", "0.35"]
     )
     assert code == 0, err
     data = json.loads(out)
@@ -120,21 +111,21 @@ def test_gamma_option_and_range(capsys):
         (["--bogus"], "--bogus"),
     ],
 )
-def test_bad_input_one_line_exit_2(argv, needle, capsys):
-    code, out, err = run(["linear", *argv], capsys)
+def test_bad_input_one_line_exit_2(argv, needle):
+    code, out, err = run_cli(["linear", *argv])
     assert code == 2
     assert err.count("\n") == 1 and err.startswith("error: ")
     assert needle in err
     assert "Traceback" not in err + out
 
 
-def test_bad_design_file(tmp_path, capsys):
+def test_bad_design_file(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("[parameters]\nmass_ratio = 0.02\nalpha = 0.8\n")
-    code, _, err = run(["linear", "--design", str(f)], capsys)
+    code, _, err = run_cli(["linear", "--design", str(f)])
     assert code == 2 and "parameters.delta: missing" in err and err.count("\n") == 1
     f.write_text("[design\n")
-    code, _, err = run(["linear", "--design", str(f)], capsys)
+    code, _, err = run_cli(["linear", "--design", str(f)])
     assert code == 2 and "malformed TOML" in err and err.count("\n") == 1
 
 
@@ -153,7 +144,7 @@ def test_parameters_from_cli_helpers():
         sigma_from_cli(["nan"], None)
 
 
-def test_linear_names_coupled_and_locked_resonances(capsys):
+def test_linear_names_coupled_and_locked_resonances():
     """The NASA example's 900 rpm is near the absorber-locked blade resonance; the coupled
     resonance of the overtuned design is lower. Both are printed and named (issue 9, §4)."""
     from tunedimpact.analysis.linear import locked_frequencies, locked_resonance_speeds
@@ -165,7 +156,7 @@ def test_linear_names_coupled_and_locked_resonances(capsys):
     assert float(locked_frequencies(p, locked)[0]) == pytest.approx(p.order * locked, rel=1e-13)
     (bare,) = locked_resonance_speeds(p.replace(mass_ratio=0.0))
     assert bare == pytest.approx(1 / math.sqrt(p.order**2 - p.delta), rel=1e-14)
-    code, out, err = run(["linear", "--design", NASA, "--json"], capsys)
+    code, out, err = run_cli(["linear", "--design", NASA, "--json"])
     assert code == 0, err
     data = json.loads(out)
     (lr,) = data["locked_resonances"]
@@ -173,7 +164,7 @@ def test_linear_names_coupled_and_locked_resonances(capsys):
     assert lr["sigma"] == pytest.approx(locked, rel=1e-14)
     assert lr["rpm"] == pytest.approx(locked * 282 * 30 / math.pi, rel=1e-12)
     assert 900 < lr["rpm"] < 935 and 720 < cr["rpm"] < 735
-    code, out, err = run(["linear", "--design", NASA], capsys)
+    code, out, err = run_cli(["linear", "--design", NASA])
     assert code == 0, err
     assert "absorber locked" in out and "coupled" in out
     assert f"{lr['rpm']:.3f}" in out and f"{cr['rpm']:.3f}" in out

@@ -5,26 +5,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from _cli import run_cli
 
 from tunedimpact import Parameters
-from tunedimpact.cli import main
 from tunedimpact.engine.simulate import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return info.value.code, out.out, out.err
-
-
-def test_run_writes_netcdf_matching_the_api(tmp_path, capsys):
+def test_run_writes_netcdf_matching_the_api(tmp_path):
     nc = tmp_path / "run.nc"
-    code, out, err = run(["simulate", "--sigma", "0.343", "--impacts", "500", "--out", str(nc),
-                          "--restitution", "0.8", "--force", "0.005"], capsys)
+    code, out, err = run_cli(["simulate", "--sigma", "0.343", "--impacts", "500", "--out", str(nc),
+                              "--restitution", "0.8", "--force", "0.005"])
     assert code == 0, err
     assert "MAX_IMPACTS" in out and "500" in out
     ds = xr.open_dataset(nc)
@@ -35,18 +27,18 @@ def test_run_writes_netcdf_matching_the_api(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("kind", ["phase", "time", "poincare"])
-def test_plots(kind, tmp_path, capsys):
+def test_plots(kind, tmp_path):
     png = tmp_path / f"{kind}.png"
-    code, _, err = run(["simulate", "--sigma", "0.34", "--impacts", "300", "--transient", "200",
-                          "--plot", kind, "--png", str(png)], capsys)
+    code, _, err = run_cli(["simulate", "--sigma", "0.34", "--impacts", "300", "--transient", "200",
+                          "--plot", kind, "--png", str(png)])
     assert code == 0, err
     assert png.stat().st_size > 5000
 
 
-def test_design_file_and_t_end(capsys):
-    code, out, err = run(["simulate", "--design", str(EXAMPLES / "nasa_rig_order3.toml"),
-                          "--sigma", "900rpm",
-                          "--t-end", "50"], capsys)
+def test_design_file_and_t_end():
+    code, out, err = run_cli(["simulate", "--design", str(EXAMPLES / "nasa_rig_order3.toml"),
+                              "--sigma", "900rpm",
+                              "--t-end", "50"])
     assert code == 0, err
     assert "T_END" in out
 
@@ -62,7 +54,7 @@ def test_design_file_and_t_end(capsys):
         (["simulate", "--impacts", "0"], "--impacts"),
     ],
 )
-def test_errors_are_one_line(argv, needle, capsys):
-    code, _, err = run(argv, capsys)
+def test_errors_are_one_line(argv, needle):
+    code, _, err = run_cli(argv)
     assert code == 2
     assert needle in err and err.count("\n") == 1

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import run_cli
 
 from tunedimpact import Parameters
 from tunedimpact.analysis.registry import _peak_compute, _peak_outputs
@@ -26,7 +27,6 @@ from tunedimpact.analysis.sweeps import (
     peak_grid,
     peak_response,
 )
-from tunedimpact.cli import main
 from tunedimpact.engine.simulate import simulate
 from tunedimpact.structures.units import dimensionless_force, load_design
 
@@ -36,14 +36,6 @@ NASA = EXAMPLES / "nasa_rig_order3.toml"
 PAPER = Parameters(mass_ratio=0.024, alpha=0.84, delta=0.67, tuning=3.007, order=3,
                    restitution=0.8)
 CODE = {v: k for k, v in READING_STATUS.items()}
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return info.value.code, out.out, out.err
 
 
 # -- the rule -------------------------------------------------------------------------------
@@ -214,10 +206,10 @@ def test_fig11_data_and_plot_carry_the_reading():
 _FAST = ["--points", "11", "--cluster-points", "17", "--transient", "300", "--record", "100"]
 
 
-def test_cli_json_is_the_recommended_reading(capsys):
-    code, out, err = run(["peak", "--zeta1", "0.01", "--zeta2", "0.01", "--forces",
-                          "0.005,0.01", "--speed-min", "0.335", "--speed-max", "0.35", *_FAST,
-                          "--json"], capsys)
+def test_cli_json_is_the_recommended_reading():
+    code, out, err = run_cli(["peak", "--zeta1", "0.01", "--zeta2", "0.01", "--forces",
+                              "0.005,0.01", "--speed-min", "0.335", "--speed-max", "0.35", *_FAST,
+                              "--json"])
     assert code == 0, err
     doc = json.loads(out)
     assert doc["command"] == "peak" and len(doc["designs"]) == 1
@@ -237,25 +229,24 @@ def test_cli_json_is_the_recommended_reading(capsys):
         assert "converged" in row["reason"]
 
 
-def test_cli_undamped_design_is_flagged_with_what_to_do(capsys):
-    code, out, err = run(["peak", "--restitution", "0.5", "--forces", "0.01", "--speed-min",
-                          "0.3423", "--speed-max", "0.34231", "--points", "2",
-                          "--cluster-points", "0", "--transient", "200", "--record", "200"],
-                         capsys)
+def test_cli_undamped_design_is_flagged_with_what_to_do():
+    code, out, err = run_cli(["peak", "--restitution", "0.5", "--forces", "0.01", "--speed-min",
+                              "0.3423", "--speed-max", "0.34231", "--points", "2",
+                              "--cluster-points", "0", "--transient", "200", "--record", "200"])
     assert code == 0, err
     assert "NOT CONVERGED" in out and "modal damping" in out
     assert "locked blade" in out and "ζ = 0.001" in out  # undamped: the 0.1 % reference
 
 
-def test_cli_compares_two_physical_designs_side_by_side(tmp_path, capsys):
+def test_cli_compares_two_physical_designs_side_by_side(tmp_path):
     # A second rig: the same blade with half the absorber mass ratio.
     other = tmp_path / "half_mass.toml"
     other.write_text(NASA.read_text().replace("mass_ratio = 0.024", "mass_ratio = 0.012"))
     png = tmp_path / "peaks.png"
-    code, out, err = run(["peak", "--design", str(NASA), "--compare", str(other),
-                          "--zeta1", "0.01", "--zeta2", "0.01", "--forces", "0.14 N",
-                          "--speed-min", "900 rpm", "--speed-max", "945 rpm", *_FAST,
-                          "--plot", str(png), "--json"], capsys)
+    code, out, err = run_cli(["peak", "--design", str(NASA), "--compare", str(other),
+                              "--zeta1", "0.01", "--zeta2", "0.01", "--forces", "0.14 N",
+                              "--speed-min", "900 rpm", "--speed-max", "945 rpm", *_FAST,
+                              "--plot", str(png), "--json"])
     assert code == 0, err
     doc = json.loads(out)
     assert [d["label"] for d in doc["designs"]] == ["nasa_rig_order3", "half_mass"]
@@ -274,9 +265,9 @@ def test_cli_compares_two_physical_designs_side_by_side(tmp_path, capsys):
                                                 rel=1e-12)
     # The designs differ, and the table shows both columns.
     assert rows[0]["x_peak"] != pytest.approx(rows[1]["x_peak"], rel=1e-3)
-    code, out, err = run(["peak", "--design", str(NASA), "--compare", str(other), "--zeta1",
-                          "0.01", "--zeta2", "0.01", "--speed-min", "900 rpm", "--speed-max",
-                          "945 rpm", *_FAST], capsys)
+    code, out, err = run_cli(["peak", "--design", str(NASA), "--compare", str(other), "--zeta1",
+                              "0.01", "--zeta2", "0.01", "--speed-min", "900 rpm", "--speed-max",
+                              "945 rpm", *_FAST])
     assert code == 0, err
     assert "nasa_rig_order3" in out and "half_mass" in out and "°" in out and "mm" in out
 
@@ -296,19 +287,19 @@ def test_cli_compares_two_physical_designs_side_by_side(tmp_path, capsys):
     (["--plot", "peaks.txt"], "--plot"),
     (["--zeta1", "1.5"], "damping"),
 ])
-def test_cli_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path, monkeypatch):
+def test_cli_bad_input_is_one_line_exit_2(argv, needle, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    code, out, err = run(["peak", *argv], capsys)
+    code, out, err = run_cli(["peak", *argv])
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and needle in lines[0], err
     assert "Traceback" not in err + out
 
 
-def test_cli_default_transient_outlasts_the_decay_of_a_lightly_damped_design(capsys):
-    code, out, err = run(["peak", "--zeta1", "0.0005", "--zeta2", "0.0005", "--speed-min",
-                          "0.30", "--speed-max", "0.301", "--points", "2", "--cluster-points",
-                          "0", "--record", "2", "--json"], capsys)
+def test_cli_default_transient_outlasts_the_decay_of_a_lightly_damped_design():
+    code, out, err = run_cli(["peak", "--zeta1", "0.0005", "--zeta2", "0.0005", "--speed-min",
+                              "0.30", "--speed-max", "0.301", "--points", "2", "--cluster-points",
+                              "0", "--record", "2", "--json"])
     assert code == 0, err
     d = json.loads(out)["designs"][0]
     assert d["transient_periods"] == math.ceil(4 / (2 * math.pi * 0.0005)) == 1274

@@ -81,7 +81,17 @@ from .studies.study import make_executor as make_executor
 from .studies.study import open_study as open_study
 from .studies.study import run_study as run_study
 
-__version__ = "0.1.0"
+def _installed_version() -> str:
+    # One source of truth: the version in pyproject.toml, as installed.
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tunedimpact")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+__version__ = _installed_version()
 
 __all__ = [
     "LOCKED_DAMPING",

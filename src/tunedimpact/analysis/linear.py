@@ -136,8 +136,6 @@ def _coefficients(p: Parameters, n: float) -> tuple[float, float, float]:
     return big_a, big_b, big_p
 
 
-
-
 # -- natural frequencies and modes -------------------------------------------------------
 def natural_frequencies(p: Parameters, sigma: Any) -> tuple[np.ndarray, np.ndarray]:
     """Natural frequencies ω₁ ≤ ω₂ of the free, undamped, non-impacting system.

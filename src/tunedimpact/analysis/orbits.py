@@ -153,7 +153,6 @@ def check_period(period: Any) -> int:
     return n
 
 
-
 # ---------------------------------------------------------------------------------------
 # σ-only work, stacked over σ
 # ---------------------------------------------------------------------------------------
@@ -833,7 +832,6 @@ def _flag_variables(cat: dict[str, np.ndarray], dims: tuple[str, ...], sign_text
         data["multiplier_imag"] = cf_variable(cat["multipliers"].imag, dims + ("multiplier",),
                                               "Floquet multipliers (imaginary part)")
     return data
-
 
 
 def response_curve(

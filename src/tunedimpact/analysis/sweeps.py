@@ -348,7 +348,6 @@ def _run_tasks(tasks: list[tuple[Callable, tuple]], executor, progress) -> list:
     return out
 
 
-
 def _case_coords(cases: list[Parameters]) -> dict:
     fields = ("mass_ratio", "restitution", "tuning", "alpha", "delta", "order")
     coords = {f: ("case", np.array([getattr(c, f) for c in cases]),

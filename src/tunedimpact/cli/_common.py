@@ -485,9 +485,6 @@ def package_version() -> str:
     -------
     str
     """
-    from importlib.metadata import PackageNotFoundError, version
+    from .. import __version__
 
-    try:
-        return version("tunedimpact")
-    except PackageNotFoundError:
-        return "unknown"
+    return __version__

@@ -129,12 +129,6 @@ def _transient(p) -> int:
     return min(max(DEFAULT_TRANSIENT, need), MAX_AUTO_TRANSIENT)
 
 
-def _size(name: str, value: int, lo: int, hi: int) -> int:
-    from .. import budget
-
-    return budget.check_size(name, value, lo, hi)
-
-
 @app.command("peak")
 @with_parameter_options
 def peak_command(
@@ -212,12 +206,12 @@ def peak_command(
     for name, value in (("--tolerance", tolerance), ("--grid-tolerance", grid_tolerance)):
         if not 0.0 < value < 1.0:
             raise UserError(f"{name} = {value!r} is out of range: must be in (0, 1)")
-    _size("--points", points, 2, MAX_POINTS)
-    _size("--cluster-points", cluster_points, 0, MAX_CLUSTER_POINTS)
+    budget.check_size("--points", points, 2, MAX_POINTS)
+    budget.check_size("--cluster-points", cluster_points, 0, MAX_CLUSTER_POINTS)
     if transient is not None:
-        _size("--transient", transient, 1, MAX_PERIODS)
-    _size("--record", record, 2, MAX_PERIODS)
-    _size("--impacts-per-period", impacts_per_period, 1, MAX_IMPACTS_PER_PERIOD)
+        budget.check_size("--transient", transient, 1, MAX_PERIODS)
+    budget.check_size("--record", record, 2, MAX_PERIODS)
+    budget.check_size("--impacts-per-period", impacts_per_period, 1, MAX_IMPACTS_PER_PERIOD)
     files = [inputs["design"], *(compare or [])]
     if len(files) > MAX_DESIGNS:
         raise UserError(f"--compare: {len(files)} designs is out of range: must be at most "

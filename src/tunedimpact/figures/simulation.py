@@ -39,7 +39,6 @@ _FIG9 = Parameters(mass_ratio=0.024, delta=0.67, alpha=0.84, tuning=3.007, order
 _SAMPLES_PER_PERIOD = 200
 
 
-
 def _window(ss, periods: float) -> tuple[np.ndarray, np.ndarray]:
     sim = ss.simulation
     period = 2.0 * math.pi / sim.system.omega

@@ -74,19 +74,6 @@ def _matrix(field: str, value: Any, n: int | None, *, symmetric: bool = True) ->
     return a
 
 
-def _vector(field: str, value: Any, n: int) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(field, value, f"a real vector of length {n}") from None
-    if v.shape != (n,):
-        raise ParameterError(field, value, f"a real vector of length {n}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(field, v.tolist(), "finite")
-    v.setflags(write=False)
-    return v
-
-
 @dataclasses.dataclass(frozen=True)
 class Stops:
     """A coordinate limited by stops, and its impact law.
