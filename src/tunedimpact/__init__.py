@@ -81,6 +81,7 @@ from .studies.study import make_executor as make_executor
 from .studies.study import open_study as open_study
 from .studies.study import run_study as run_study
 
+
 def _installed_version() -> str:
     # One source of truth: the version in pyproject.toml, as installed.
     from importlib.metadata import PackageNotFoundError, version
