@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -153,6 +153,9 @@ def _harmonic_derivatives(a1, w1, a2, w2, t, order):
 @settings(max_examples=200, deadline=None)
 @given(a1=st.floats(0.1, 2.0), w1=st.floats(0.3, 3.0), a2=st.floats(0.0, 1.0),
        w2=st.floats(0.3, 5.0), t=st.floats(0.0, 10.0), target=st.floats(-2.5, 2.5))
+# Found by hypothesis: q′ ≈ 0 at t, Newton on P had not converged after 12 steps and its h
+# was returned as P's root (the bracket was still true, the estimate 0.21 off).
+@example(a1=1.0, w1=2.8125, a2=0.0, w2=1.0, t=2.8125, target=0.0)
 def test_monotone_bracket_certificate_is_true(a1, w1, a2, w2, t, target):
     # Whenever the bracket is certified, q must move monotonically to the target and past
     # it within [t, t + H] (checked by dense sampling of the exact q and q′).

@@ -511,6 +511,7 @@ def _monotone_bracket(der, bm, target, sgn, gtol, dtol, hmax, work):
     if h > hmax:
         return 0.0, 0.0
     slope = rate0
+    converged = False
     for _ in range(12):
         pv, pd = _taylor(der, h)
         slope = sgn * pd
@@ -521,7 +522,13 @@ def _monotone_bracket(der, bm, target, sgn, gtol, dtol, hmax, work):
         if not (0.0 < h < hmax):
             return 0.0, 0.0
         if abs(dh) <= 1e-15 * h:
+            converged = True
             break
+    if not converged:
+        # From a far start (q′ ≈ 0 at t) Newton may still be on its way after 12 steps: h
+        # would not be P's root and the margin below would not be H − h*. The caller then
+        # steps on as if there were no certificate.
+        return 0.0, 0.0
     mm = _ORDER
     # Past the root by twice what the remainder and round-off can move P.
     r = bm * h**mm * _INV_FACT[mm]
