@@ -410,11 +410,14 @@ def test_peak_response_of_the_paper_structure_equals_its_parameters():
     both = peak_response([p, s], [0.01], sig)
     np.testing.assert_array_equal(both["x_max_physical"].values[0],
                                   both["x_max_physical"].values[1])
-    with pytest.raises(ParameterError, match="structure"):
-        peak_response(flexible_blade(2), [0.01], sig)
-    with pytest.raises(ParameterError, match="structure"):
-        peak_response(paper_blade(p).replace(stops=Stops(1, -1.0, 1.0, restitution=0.9)),
-                      [0.01], sig)
+    # Any other structure with symmetric stops takes the structure route (issue 10, item 4;
+    # it was refused before): the peak of its first coordinate without stops.
+    assert peak_response(flexible_blade(2), [0.01], sig).attrs["coordinate"] == "z0"
+    other = peak_response(paper_blade(p).replace(stops=Stops(1, -1.0, 1.0, restitution=0.9)),
+                          [0.01], sig)
+    assert other.attrs["coordinate"] == "x" and "restitution" not in other.coords  # stale
+    with pytest.raises(ParameterError, match="stops.lower"):
+        peak_response(paper_blade(p).replace(stops=Stops(1, -1.0, 2.0)), [0.01], sig)
 
 
 def test_saltation_matrix_takes_parameters_structure_or_system():

@@ -47,12 +47,15 @@ from .engine.simulate import SteadyState as SteadyState
 from .engine.simulate import impact_map as impact_map
 from .engine.simulate import simulate as simulate
 from .engine.simulate import steady_state as simulated_steady_state
+from .structures import Absorber as Absorber
 from .structures import EngineOrderForcing as EngineOrderForcing
 from .structures import LinearSystem as LinearSystem
 from .structures import Stops as Stops
 from .structures import Structure as Structure
 from .structures import TuningFamily as TuningFamily
 from .structures import impact_oscillator as impact_oscillator
+from .structures import multi_absorber_blade as multi_absorber_blade
+from .structures import multi_absorber_tuning as multi_absorber_tuning
 from .structures import paper_blade as paper_blade
 from .structures import paper_blade_tuning as paper_blade_tuning
 from .structures.parameters import IMPACT_LAWS as IMPACT_LAWS
@@ -167,6 +170,9 @@ __all__ = [
     "Structure",
     "TuningFamily",
     "impact_oscillator",
+    "Absorber",
+    "multi_absorber_blade",
+    "multi_absorber_tuning",
     "paper_blade",
     "paper_blade_tuning",
 ]

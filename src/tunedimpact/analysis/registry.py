@@ -5,8 +5,10 @@ The study engine (:mod:`tunedimpact.studies.study`) runs analyses by name from i
 the package ``__init__``, adds the analyses of this folder to it: ``peak_response``,
 ``bifurcation`` and ``symmetric_orbit``. Each registers a check of its sweep and options (raising
 :class:`~tunedimpact.studies.study.SpecError` naming the key), the outputs per point, the
-compute function and its extra coordinates. The functions live at module level so that Dask
-workers unpickle them by their module path.
+compute function and its extra coordinates. ``peak_response`` and ``symmetric_orbit`` also
+run on any structure with symmetric two-sided stops (a spec's ``[structure]`` table), their
+outputs labelled by its coordinates (``peak_<name>``, "peak |theta|", its units). The
+functions live at module level so that Dask workers unpickle them by their module path.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 
 from .._labels import cf_attrs
 from ..budget import MAX_PERIODS, MAX_RECORD_IMPACTS, MAX_TRANSIENT_IMPACTS
+from ..structures import Structure
 from ..structures.parameters import ParameterError, Parameters
 from ..studies.study import Analysis, SpecError, register_analysis
 from .sweeps import (
@@ -24,6 +27,7 @@ from .sweeps import (
     PEAK_METHODS,
     PEAK_TOLERANCE,
     READING_STATUS,
+    _peak_cases,
     bifurcation_diagram,
     peak_response,
 )
@@ -51,27 +55,49 @@ def _peak_check(sweep: dict, options: dict) -> None:
             raise SpecError(f"options.{key}", options[key], f"an integer in [{lo}, {MAX_PERIODS}]")
 
 
-def _peak_outputs(sweep: dict, options: dict) -> dict:
+def _read_coordinate(structure) -> tuple[str, str, str]:
+    """(name, unit, "what is held") of the coordinate a structure's peak response reads:
+    the paper's x in ψ₀ with the absorber locked, or for another structure its first
+    coordinate without stops (else the constrained one), with the constrained one held."""
+    if structure is None:
+        return "x", "psi0", "the absorber locked"
+    from .structural_orbits import check_symmetric
+
+    try:
+        check_symmetric(structure)
+    except ParameterError as exc:
+        raise SpecError("structure", structure.title or "<structure>",
+                        f"one constrained coordinate with symmetric two-sided stops for this "
+                        f"analysis ({exc})", problem="does not fit") from None
+    _cases, k = _peak_cases([structure], None)
+    held = f"{structure.names[structure.constrained[0]]} held at 0"
+    return structure.names[k], structure.units[k], held
+
+
+def _peak_outputs(sweep: dict, options: dict, structure=None) -> dict:
     _peak_check(sweep, options)
     nf = len(sweep["force"])
+    x, unit, held = _read_coordinate(structure)
 
     def a(ln: str) -> dict:
-        return cf_attrs(ln, "psi0")
+        return cf_attrs(ln, unit)
 
-    outs = {"x_max_locked": (("force",), (nf,), a("peak |x| with the absorber locked"))}
+    outs = {"x_max_locked": (("force",), (nf,), a(f"peak |{x}| with {held}"))}
     if options["method"] == "orbits":
-        outs["x_max_periodic"] = (("force",), (nf,), a("peak |x|, paper's reading"))
-        outs["x_max_physical"] = (("force",), (nf,), a("peak |x|, stable and physical orbits"))
-        outs["x_max_linear"] = (("force",), (nf,), a("peak |x| of the non-impacting response"))
+        outs["x_max_periodic"] = (("force",), (nf,), a(f"peak |{x}|, paper's reading"))
+        outs["x_max_physical"] = (("force",), (nf,), a(f"peak |{x}|, stable and physical "
+                                                       "orbits"))
+        outs["x_max_linear"] = (("force",), (nf,), a(f"peak |{x}| of the non-impacting "
+                                                     "response"))
     else:
-        outs["x_max_simulated"] = (("force",), (nf,), a("simulated peak |x|"))
+        outs["x_max_simulated"] = (("force",), (nf,), a(f"simulated peak |{x}|"))
         outs["peak_change"] = (("force",), (nf,), cf_attrs(
             "relative change of the simulated peak from the first to the second half of the "
             "records"))
         outs["grid_change"] = (("force",), (nf,), cf_attrs(
             "relative difference of the simulated peaks over the even and the odd σ points"))
     outs["x_max_recommended"] = (("force",), (nf,), a(
-        "recommended peak |x|: the simulated peak where converged, NaN otherwise"))
+        f"recommended peak |{x}|: the simulated peak where converged, NaN otherwise"))
     outs["reading_status"] = (("force",), (nf,), {
         "long_name": "status of the recommended reading", "units": "1",
         "flag_values": sorted(READING_STATUS),
@@ -85,7 +111,7 @@ def _peak_outputs(sweep: dict, options: dict) -> dict:
     return outs
 
 
-def _peak_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+def _peak_compute(p: Parameters | Structure, sigma, sweep: dict, options: dict) -> dict:
     ds = peak_response(p, sweep["force"], _study_sweep_sigma(sweep), options["method"],
                        locked_damping=options["locked_damping"],
                        transient_periods=options["transient_periods"],
@@ -139,8 +165,10 @@ def _bif_coords(sweep: dict, options: dict) -> dict:
             "point": np.arange(options["record_impacts"], dtype=float)}
 
 
-def _orbit_outputs(sweep: dict, options: dict) -> dict:
+def _orbit_outputs(sweep: dict, options: dict, structure=None) -> dict:
     b = (("branch",), (2,))
+    if structure is not None:
+        return _structure_orbit_outputs(structure)
     return {
         "peak_x": (*b, cf_attrs("peak |x| over the cycle", "psi0")),
         "x0": (*b, cf_attrs("x just after the impact at y = +1", "psi0")),
@@ -154,11 +182,56 @@ def _orbit_outputs(sweep: dict, options: dict) -> dict:
     }
 
 
-def _orbit_compute(p: Parameters, sigma, sweep: dict, options: dict) -> dict:
+def _structure_orbit_outputs(structure) -> dict:
+    """The symmetric-orbit outputs of any symmetric structure, one variable per coordinate
+    named and labelled by it (``peak_<name>``, ``Z_linear_<name>``); for the paper's blade
+    these names would be peak_x, peak_y."""
+    from .structural_orbits import check_symmetric
+
+    try:
+        j, _b = check_symmetric(structure)
+    except ParameterError as exc:
+        raise SpecError("structure", structure.title or "<structure>",
+                        f"one constrained coordinate with symmetric two-sided stops for this "
+                        f"analysis ({exc})", problem="does not fit") from None
+    b = (("branch",), (2,))
+    cj, uj = structure.names[j], structure.units[j]
+    outs = {f"peak_{nm}": (*b, cf_attrs(f"peak |{nm}| over the cycle", un))
+            for nm, un in zip(structure.names, structure.units, strict=True)}
+    outs.update({
+        "phase": (*b, cf_attrs(f"forcing phase ωτ₀ mod 2π at the impact at {cj} = +b", "rad")),
+        "v": (*b, cf_attrs(f"velocity of {cj} just before the impact at {cj} = −b")),
+        "loop": (*b, cf_attrs(f"largest |{cj}| at an interior stationary point", uj)),
+        "physical": (*b, cf_attrs("non-penetrating and sign conditions (0/1)")),
+        "stable": (*b, cf_attrs("Floquet-stable (0/1)")),
+        "max_multiplier": (*b, cf_attrs("largest Floquet multiplier modulus")),
+        "a_cr": ((), (), cf_attrs(f"critical forcing amplitude b/|Z_{cj}| (impacts above it)")),
+    })
+    outs.update({f"Z_linear_{nm}": ((), (), cf_attrs(f"non-impacting amplitude |{nm}|", un))
+                 for nm, un in zip(structure.names, structure.units, strict=True)})
+    return outs
+
+
+def _structure_orbit_compute(st: Structure, sigma, options: dict) -> dict:
+    from .orbits import response_curve
+
+    ds = response_curve(st, [sigma], period=options["period"]).isel(sigma=0)
+    out = {k: ds[k].values.astype(float) for k in ("phase", "v", "loop", "physical",
+                                                     "stable", "max_multiplier")}
+    for i, nm in enumerate(st.names):
+        out[f"peak_{nm}"] = ds["peak"].values[:, i].astype(float)
+        out[f"Z_linear_{nm}"] = float(ds["Z_linear"].values[i])
+    out["a_cr"] = float(ds["a_cr"])
+    return out
+
+
+def _orbit_compute(p: Parameters | Structure, sigma, sweep: dict, options: dict) -> dict:
     from .orbits import response_curve
 
     if not sigma or sigma <= 0:
         raise ParameterError("sigma", sigma, "> 0 for impacting orbits")
+    if isinstance(p, Structure):
+        return _structure_orbit_compute(p, sigma, options)
     ds = response_curve(p, [sigma], period=options["period"]).isel(sigma=0)
     out = {k: ds[k].values.astype(float) for k in ("peak_x", "x0", "phase", "peak_y",
                                                      "physical", "stable", "max_multiplier")}
@@ -172,7 +245,7 @@ def _register() -> None:
         "peak_response", _peak_compute, _peak_outputs, needs_sigma=False,
         options={"method": "orbits", "locked_damping": LOCKED_DAMPING,
                  "transient_periods": 800, "record_periods": 200},
-        coords=_peak_coords, sweep_keys=("sigma", "force"),
+        coords=_peak_coords, sweep_keys=("sigma", "force"), structures=True,
     ))
     register_analysis(Analysis(
         "bifurcation", _bif_compute, _bif_outputs, needs_sigma=False,
@@ -181,7 +254,7 @@ def _register() -> None:
     ))
     register_analysis(Analysis(
         "symmetric_orbit", _orbit_compute, _orbit_outputs, needs_sigma=True,
-        options={"period": 1}, coords=None,
+        options={"period": 1}, coords=None, structures=True,
     ))
 
 

@@ -58,6 +58,19 @@ the peak resolves a resonance ζ₁σ wide); otherwise nothing is recommended an
 says what to do. The orbit method never recommends a number. :func:`peak_grid`
 builds a grid refined at the resonances.
 
+Any symmetric structure
+-----------------------
+:func:`peak_response` also takes any :class:`~tunedimpact.structures.Structure` with one
+constrained coordinate j between symmetric stops ±b (the 1-DOF impact oscillator with
+two-sided stops, a multi-mode blade …). It reads the peak of one coordinate k (the first
+one without stops, else j): the orbit candidates are the symmetric orbits of
+:mod:`tunedimpact.analysis.structural_orbits` with their peak |z_k|, the linear response
+counts where a|Z_j| ≤ b with amplitude a|Z_k|, the locked reference holds z_j at 0 (every
+mode of the rest given ``locked_damping``), and the simulated sweeps fly ``structure.at(σ)``.
+The dwell rule uses the smallest modal damping ratio. The paper's blade read at x keeps the
+closed-form route above (the same numbers as before structures; the structure route agrees
+with it to 3e-14 on the Fig. 11 grid).
+
 Bifurcation diagrams
 --------------------
 :func:`bifurcation_diagram` sweeps σ up and/or down (state carried), discards
@@ -177,6 +190,36 @@ def _locked_peak(p: Parameters, sig: np.ndarray, zeta: float) -> tuple[float, fl
     return float(amp[k]), float(sig[k])
 
 
+def _structure_locked_peak(st: Any, k: int, sig: np.ndarray, zeta: float
+                           ) -> tuple[float, float]:
+    """:func:`_locked_peak` for any structure: max over the σ grid of |Z_k|/a with the
+    constrained coordinate held at 0 (every mode of the locked part given ratio ζ); NaN
+    when coordinate k is the constrained one (held, it does not move)."""
+    from scipy.optimize import minimize_scalar
+
+    from .structural_linear import locked_response
+
+    free = list(st.free)
+    if k not in free:
+        return math.nan, math.nan
+    i = free.index(k)
+
+    def amp_at(x):
+        return np.abs(locked_response(st, x, zeta=zeta, amplitude=1.0)[..., i])
+
+    amp = amp_at(sig)
+    m = int(np.argmax(amp))
+    if zeta == 0.0 and not np.isfinite(amp[m]):
+        return math.inf, float(sig[m])
+    lo, hi = sig[max(m - 1, 0)], sig[min(m + 1, sig.size - 1)]
+    if hi > lo:
+        res = minimize_scalar(lambda x: -float(amp_at(x)), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12 * max(1.0, hi)})
+        if -res.fun > amp[m]:
+            return float(-res.fun), float(res.x)
+    return float(amp[m]), float(sig[m])
+
+
 # ---------------------------------------------------------------------------------------
 # orbit-based peak response
 # ---------------------------------------------------------------------------------------
@@ -189,13 +232,41 @@ def _orbit_task(p: Parameters, sig: np.ndarray, forces: np.ndarray, period: int)
     from .orbits import symmetric_orbit_arrays
 
     out = symmetric_orbit_arrays(p, sig, forces, period, stability=True)
-    pk = out["peak_x"]  # (K, F, 2)
+    xc, yc = complex_amplitudes(p, sig, force=1.0)
+    fy = np.abs(yc)[:, None] * forces[None, :]
+    return _envelopes(sig, forces, out["peak_x"], out, fy,
+                      np.abs(xc)[:, None] * forces[None, :])
+
+
+def _structure_orbit_task(st: Any, k: int, sig: np.ndarray, forces: np.ndarray,
+                          period: int) -> dict:
+    """:func:`_orbit_task` for any symmetric structure, reading coordinate ``k``.
+
+    The linear response counts where the constrained coordinate stays inside its stops,
+    a|Z_j| ≤ b; its amplitude is a|Z_k|.
+    """
+    from .orbits import symmetric_orbit_arrays
+    from .structural_linear import complex_amplitudes
+
+    stop = st.stops[0]
+    out = symmetric_orbit_arrays(st, sig, forces, period, stability=True)
+    z = np.abs(complex_amplitudes(st, sig, amplitude=1.0))  # (K, N)
+    fy = z[:, stop.coordinate][:, None] * forces[None, :] / stop.upper
+    return _envelopes(sig, forces, out["peak"][..., k], out, fy,
+                      z[:, k][:, None] * forces[None, :])
+
+
+def _envelopes(sig: np.ndarray, forces: np.ndarray, pk: np.ndarray, out: dict,
+               fy: np.ndarray, amp: np.ndarray) -> dict:
+    """Per-force maxima over a σ chunk of the two orbit readings and the linear response.
+
+    ``pk`` (K, F, 2): the read coordinate's orbit peaks; ``fy`` (K, F): the linear
+    response's reach of the stops (≤ 1: it fits); ``amp`` (K, F): its amplitude.
+    """
     base = out["sign_ok"] & out["stable"]
     periodic = np.where(base, pk, -np.inf).max(axis=-1)
     physical = np.where(base & out["physical"], pk, -np.inf).max(axis=-1)
-    xc, yc = complex_amplitudes(p, sig, force=1.0)
-    fy = np.abs(yc)[:, None] * forces[None, :]
-    linear = np.where(fy <= 1.0, np.abs(xc)[:, None] * forces[None, :], -np.inf)
+    linear = np.where(fy <= 1.0, amp, -np.inf)
     res = {}
     for key, env in (("periodic", np.maximum(periodic, linear)),
                      ("physical", np.maximum(physical, linear)),
@@ -225,10 +296,24 @@ def _reduce_orbit_tasks(parts: list[dict], nf: int) -> dict:
 # ---------------------------------------------------------------------------------------
 # simulated sweeps
 # ---------------------------------------------------------------------------------------
-def _initial_state(p: Parameters, sigma: float) -> np.ndarray:
+def _order_of(p: Any) -> float:
+    """Engine order n of the paper's parameters or of a structure's forcing."""
+    return p.order if isinstance(p, Parameters) else p.forcing.order
+
+
+def _initial_state(p: Any, sigma: float) -> np.ndarray:
     """Start of a sweep at τ = 0: on the linear steady state if it fits in the rattle space,
     else at rest in the middle (the impacts then drive it to an attractor)."""
     from .linear import complex_amplitudes
+
+    if not isinstance(p, Parameters):  # a structure: z = Re(Z e^{iωτ}) inside its stops
+        from .structural_linear import complex_amplitudes as structure_amplitudes
+
+        stop = p.stops[0]
+        z = np.asarray(structure_amplitudes(p, sigma)).reshape(-1)
+        if abs(z[stop.coordinate]) < stop.gap:
+            return np.concatenate([z.real, -p.forcing.order * sigma * z.imag])
+        return np.zeros(2 * p.ndof)
 
     xc, yc = complex_amplitudes(p, sigma)
     xc, yc = complex(np.asarray(xc).reshape(())), complex(np.asarray(yc).reshape(()))
@@ -240,43 +325,52 @@ def _initial_state(p: Parameters, sigma: float) -> np.ndarray:
 
 
 def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stick_velocity,
-            split=False, impacts_per_period=100):
+            split=False, impacts_per_period=100, read=0):
     """Discard a transient and record a window at one σ; returns the record and the peak.
 
+    ``p``: the paper's Parameters or a structure; the peak is of |z_read| (the paper: x).
     With ``split`` the peak is the triple (whole record, its first half, its second half):
     the dwell-convergence test of :func:`peak_response` compares the two halves.
     """
     from ..engine.simulate import simulate
 
-    period = 2.0 * math.pi / (p.order * sigma)
+    if isinstance(p, Parameters):
+        def simulate_from(start, **kw):
+            return simulate(p, sigma, start, **kw)
+    else:
+        system = p.at(sigma)  # one system for both windows (the engine caches its model)
+
+        def simulate_from(start, **kw):
+            return simulate(system, None, start, **kw)
+    period = 2.0 * math.pi / (_order_of(p) * sigma)
     if by_impacts:
         # Windows counted in impacts, bounded in time so a non-impacting motion ends too.
-        w = simulate(p, sigma, state, t0=t0, t_end=t0 + period * (2.0 * transient + 200.0),
+        w = simulate_from(state, t0=t0, t_end=t0 + period * (2.0 * transient + 200.0),
                      max_impacts=transient, stick_velocity=stick_velocity)
-        r = simulate(p, sigma, w.final_state, t0=w.t_final,
+        r = simulate_from(w.final_state, t0=w.t_final,
                      t_end=w.t_final + period * (2.0 * record + 200.0), max_impacts=record,
                      stick_velocity=stick_velocity)
     else:
         # Windows counted in forcing periods; the impact cap only guards runaway chatter.
-        w = simulate(p, sigma, state, t0=t0, t_end=t0 + period * transient,
+        w = simulate_from(state, t0=t0, t_end=t0 + period * transient,
                      max_impacts=impacts_per_period * transient + 10_000,
                      stick_velocity=stick_velocity)
-        r = simulate(p, sigma, w.final_state, t0=w.t_final,
+        r = simulate_from(w.final_state, t0=w.t_final,
                      t_end=w.t_final + period * record,
                      max_impacts=impacts_per_period * record + 10_000,
                      stick_velocity=stick_velocity)
     if r.t_final > r.t0:
         n = max(2, math.ceil((r.t_final - r.t0) / period * samples) + 1)
         ts = np.linspace(r.t0, r.t_final, n)
-        xs = np.abs(r.trajectory(ts)[:, 0])
+        xs = np.abs(r.trajectory(ts)[:, read])
     else:
         # A record that ended at its start (a run STAGNATED at once; its t_final can even
         # round to just below t0): only the state itself is known.
         ts = np.array([r.t0])
-        xs = np.array([abs(float(r.final_state[0]))])
+        xs = np.array([abs(float(r.final_state[read]))])
     if r.n_impacts:
         ts = np.concatenate([ts, r.impact_time])
-        xs = np.concatenate([xs, np.abs(r.impact_position[:, 0])])
+        xs = np.concatenate([xs, np.abs(r.impact_position[:, read])])
     peak = float(np.max(xs))
     if not split:
         return w, r, peak
@@ -289,15 +383,18 @@ def _settle(p, sigma, state, t0, transient, record, *, by_impacts, samples, stic
                   float(second.max()) if second.size else 0.0)
 
 
-def _carry(p: Parameters, sigma_old: float, sigma_new: float, t: float) -> float:
+def _carry(p: Any, sigma_old: float, sigma_new: float, t: float) -> float:
     """Start time at the new speed that keeps the forcing phase nστ continuous."""
-    phase = math.fmod(p.order * sigma_old * t, 2.0 * math.pi)
-    return phase / (p.order * sigma_new)
+    n = _order_of(p)
+    phase = math.fmod(n * sigma_old * t, 2.0 * math.pi)
+    return phase / (n * sigma_new)
 
 
-def _sim_sweep_task(p: Parameters, sig: np.ndarray, transient: int, record: int,
-                    samples: int, stick_velocity: float, impacts_per_period: int = 100) -> dict:
-    """One simulated sweep over ``sig`` in the given order (a worker task)."""
+def _sim_sweep_task(p: Any, sig: np.ndarray, transient: int, record: int,
+                    samples: int, stick_velocity: float, impacts_per_period: int = 100,
+                    read: int = 0) -> dict:
+    """One simulated sweep over ``sig`` in the given order (a worker task); ``p`` the
+    paper's Parameters or a structure, the peak of coordinate ``read``."""
     state = _initial_state(p, float(sig[0]))
     t = 0.0
     peaks = np.empty(sig.size)
@@ -313,7 +410,8 @@ def _sim_sweep_task(p: Parameters, sig: np.ndarray, transient: int, record: int,
             t = _carry(p, float(sig[i - 1]), s, t)
         w, r, (peaks[i], first[i], second[i]) = _settle(
             p, s, state, t, transient, record, by_impacts=False, samples=samples,
-            stick_velocity=stick_velocity, split=True, impacts_per_period=impacts_per_period)
+            stick_velocity=stick_velocity, split=True, impacts_per_period=impacts_per_period,
+            read=read)
         impacts[i] = w.n_impacts + r.n_impacts
         sticks[i] = r.sticking_intervals.shape[0] > 0
         # The worse of the two runs' Status codes (0 T_END, 1 MAX_IMPACTS, 2 MAX_STEPS, ...).
@@ -348,6 +446,80 @@ def _run_tasks(tasks: list[tuple[Callable, tuple]], executor, progress) -> list:
     return out
 
 
+def _structure_case_coords(cases: list[Any]) -> dict:
+    """Case coordinates of structures: the numeric build attributes all cases share."""
+    keys = [k for k, v in cases[0].attrs.items()
+            if isinstance(v, int | float) and not isinstance(v, bool)
+            and all(isinstance(c.attrs.get(k), int | float) for c in cases)]
+    return {k: ("case", np.array([float(c.attrs[k]) for c in cases]), cf_attrs(k))
+            for k in keys}
+
+
+def _peak_cases(raw: list[Any], coordinate: Any) -> tuple[list[Any], int | None]:
+    """The cases of :func:`peak_response` and the read coordinate (None: the paper's x).
+
+    The paper's route (its closed-form orbits, numbers as before structures) takes
+    Parameters and paper_blade structures read at x; anything else is a structure with
+    symmetric stops read at ``coordinate``.
+    """
+    from ..structures import Structure, paper_blade, paper_parameters
+    from .structural_orbits import check_symmetric
+
+    for c in raw:
+        if not isinstance(c, Parameters | Structure):
+            raise ParameterError("params", type(c).__name__,
+                                 "a Parameters or a Structure (or a sequence of them)",
+                                 problem="has the wrong type")
+    paper_x = coordinate is None or (not isinstance(coordinate, bool)
+                                     and coordinate in (0, "x"))
+    if paper_x:
+        try:
+            return [_check_impacting(c if isinstance(c, Parameters) else paper_parameters(c))
+                    for c in raw], None
+        except ParameterError:
+            if all(isinstance(c, Parameters) for c in raw):
+                raise
+            if any(isinstance(c, Parameters) for c in raw):
+                raise ParameterError("params", "<Parameters and other structures>",
+                                     "all the paper's blade or all other structures, not a "
+                                     "mix") from None
+    cases = [paper_blade(c) if isinstance(c, Parameters) else _fresh_attrs(c) for c in raw]
+    for c in cases:
+        check_symmetric(c)
+        if c.names != cases[0].names or c.units != cases[0].units:
+            raise ParameterError("params", c.title or "<untitled>",
+                                 f"structures with the same coordinates {cases[0].names}")
+    first = cases[0]
+    if coordinate is None:
+        free = first.free
+        return cases, (free[0] if free else first.constrained[0])
+    if isinstance(coordinate, str):
+        if coordinate not in first.names:
+            raise ParameterError("coordinate", coordinate,
+                                 f"one of the coordinates {', '.join(first.names)}",
+                                 problem="is not known")
+        return cases, first.names.index(coordinate)
+    if isinstance(coordinate, bool) or not isinstance(coordinate, int | np.integer) or not (
+            0 <= coordinate < first.ndof):
+        raise ParameterError("coordinate", coordinate,
+                             f"a coordinate name or an index in [0, {first.ndof})")
+    return cases, int(coordinate)
+
+
+def _fresh_attrs(structure: Any) -> Any:
+    """The structure, without its build attributes where they are known to be stale: a
+    structure that says it is the paper's blade but is not (any more, after ``replace``)."""
+    from ..structures import paper_parameters
+
+    if structure.attrs.get("structure") != "paper_blade":
+        return structure
+    try:
+        paper_parameters(structure)
+    except ParameterError:
+        return structure.replace(attrs={})
+    return structure
+
+
 def _case_coords(cases: list[Parameters]) -> dict:
     fields = ("mass_ratio", "restitution", "tuning", "alpha", "delta", "order")
     coords = {f: ("case", np.array([getattr(c, f) for c in cases]),
@@ -369,9 +541,8 @@ def _reason(status: int, change: float, grid_change: float, p: Parameters, tol: 
             grid_tol: float, record: int, step: float, sigma_peak: float,
             transient: int = 0) -> str:
     """The sentence saying why a peak is (not) the design answer, and what to do."""
-    z1, z2 = p.damping
+    z1, damp = _damping_info(p)
     damped = z1 > 0.0
-    damp = f"ζ₁ = {z1:g}, ζ₂ = {z2:g}" if z1 > 0.0 or z2 > 0.0 else "undamped"
     if status == READING_NO_SIMULATION:
         return ("orbit readings only, not checked by a simulation (undamped, near the "
                 "locked-blade resonance they were 0.01-2.75x the simulated peak): run "
@@ -413,6 +584,35 @@ def _reason(status: int, change: float, grid_change: float, p: Parameters, tol: 
             "(transient_periods and record_periods) or add damping")
 
 
+def _damping_info(case: Any) -> tuple[float, str]:
+    """(ζ that sets the decay of free motion, a text for the reasons) of a case.
+
+    The paper's blade: its ζ₁ (the blade mode's). Any other structure: its smallest modal
+    damping ratio (the slowest-decaying mode; for a given matrix C, φᵢᵀCφᵢ/(2ωᵢ) over the
+    mass-normalised modes at σ = 1), which is the safe choice when it is not known which
+    mode carries the peak.
+    """
+    if isinstance(case, Parameters):
+        z1, z2 = case.damping
+        return z1, (f"ζ₁ = {z1:g}, ζ₂ = {z2:g}" if z1 > 0.0 or z2 > 0.0 else "undamped")
+    ratios = _modal_ratios(case)
+    if not any(ratios):
+        return 0.0, "undamped"
+    return min(ratios), "ζ = " + ", ".join(f"{z:g}" for z in ratios)
+
+
+def _modal_ratios(structure: Any) -> tuple[float, ...]:
+    """Modal damping ratios of a structure (for a given C: at σ = 1, modes with ω > 0)."""
+    if structure.modal_damping is not None:
+        return tuple(structure.modal_damping)
+    if not structure.is_damped:
+        return (0.0,) * structure.ndof
+    w, phi = structure.modes(1.0)
+    c = structure.damping_at(1.0)
+    return tuple(float(phi[:, i] @ c @ phi[:, i] / (2.0 * w[i]))
+                 for i in range(w.size) if w[i] > 0.0)
+
+
 def _settling_periods(zeta):
     """Forcing periods in which free motion of damping ratio ζ decays to e⁻⁴ (1.8 %):
     the amplitude falls by e^(−2πζ) per period of the (near-resonant) response."""
@@ -427,13 +627,14 @@ def _resolving_step(zeta, sigma, grid_tol):
 
 
 def _recommend(peak, first, second, cut, cases, tol, grid_tol, record, sig,
-               shape=None, transient=0) -> dict:
+               shape=None, transient=0, *, read=("x", "psi0")) -> dict:
     """``x_max_recommended``, ``reading_status``, ``peak_change``, ``grid_change`` and
     ``recommended_reason`` on (case, force).
 
     ``peak``: (case, force, sweep, sigma) simulated peaks; ``first``/``second``: (case,
     force) maxima over the halves of the records; ``cut``: a record of that sweep ended
     early. ``peak=None`` (orbit method): no simulated reading, so nothing is recommended.
+    ``read``: (name, unit) of the coordinate whose peak it is (the paper: x in ψ₀).
     """
     fdim = ("case", "force")
     if peak is None:
@@ -458,12 +659,12 @@ def _recommend(peak, first, second, cut, cases, tol, grid_tol, record, sig,
         # Both sub-grids can sit on the same flank of a resonance narrower than the step
         # and agree: with damping, the step at the peak must also resolve a resonance of
         # half-width ζ₁σ (measured: 41 σ at ζ₁ = 0.001 agree to 1 % but miss the peak by 22 %).
-        z1 = np.array([c.damping[0] for c in cases])[:, None]
+        z1 = np.array([_damping_info(c)[0] for c in cases])[:, None]
         wide = (z1 > 0) & (steps > _resolving_step(z1, sigma_peak, grid_tol))
         # Dwell: the halves agree *and* the transient outlasts the free motion's decay; an
         # undamped blade mode never decays (measured: e = 0.3, f = 0.02 undamped, halves
         # agree to 0.4 % at 600 + 200 periods, yet 1200 + 400 give 87.8 against 48.6).
-        short = np.array([[transient < _settling_periods(c.damping[0])] for c in cases])
+        short = np.array([[transient < _settling_periods(_damping_info(c)[0])] for c in cases])
         status = np.select(
             [cut, (np.abs(change) > tol) | short, (np.abs(gchange) > grid_tol) | wide],
             [READING_CUT_SHORT, READING_NOT_CONVERGED, READING_GRID_COARSE],
@@ -484,8 +685,8 @@ def _recommend(peak, first, second, cut, cases, tol, grid_tol, record, sig,
              "flag_meanings": " ".join(READING_STATUS[k] for k in sorted(READING_STATUS))}
     return {
         "x_max_recommended": cf_variable(
-            value, fdim, "recommended peak |x|: the simulated peak where converged in dwell "
-            "time and on the σ grid, NaN otherwise (see reading_status)", "psi0"),
+            value, fdim, f"recommended peak |{read[0]}|: the simulated peak where converged in "
+            "dwell time and on the σ grid, NaN otherwise (see reading_status)", read[1]),
         "reading_status": (fdim, status, {"long_name": "status of the recommended reading",
                                           "units": "1", **flags}),
         "peak_change": cf_variable(change, fdim, "relative change of the simulated peak from "
@@ -584,17 +785,22 @@ def peak_response(
     grid_tolerance: float = PEAK_GRID_TOLERANCE,
     impacts_per_period: int = 100,
     progress: Callable[[int, int], Any] | None = None,
+    coordinate: int | str | None = None,
 ) -> xr.Dataset:
     """Peak blade amplitude x_max versus force amplitude f over a σ sweep (Fig. 11).
 
     Parameters
     ----------
     params : Parameters, Structure, or a sequence of them
-        The system (μ > 0; ``params.force`` is ignored). A structure must be the paper's
-        blade as built by :func:`tunedimpact.structures.paper_blade` (the peak read is its
-        blade angle x; :func:`tunedimpact.structures.paper_parameters`), and gives the
-        numbers of its parameters. A sequence (e.g. the eleven Fig. 11 curves) adds a
-        ``case`` dimension and runs all cases' tasks on one executor.
+        The system (μ > 0; ``params.force`` is ignored). A paper blade structure
+        (:func:`tunedimpact.structures.paper_blade`) read at x gives the numbers of its
+        parameters (:func:`tunedimpact.structures.paper_parameters`). Any other structure
+        needs one constrained coordinate j with symmetric two-sided stops ±b
+        (:func:`tunedimpact.analysis.structural_orbits.check_symmetric`); its forcing
+        amplitude is ignored, the forces are its amplitudes a, and the linear response counts
+        where a|Z_j| ≤ b. A sequence (e.g. the eleven Fig. 11 curves) adds a ``case``
+        dimension and runs all cases' tasks on one executor (all of the paper's blade, or
+        all structures with the same coordinates).
     forces : array_like
         Force levels f ≥ 0 (dimensionless, f = FL/(K_t ψ₀)), one-dimensional.
     sigma : array_like
@@ -639,6 +845,12 @@ def peak_response(
         (``run_status`` 1) and its record is then reported as cut short.
     progress : callable, optional
         ``progress(done_tasks, total_tasks)`` after each task.
+    coordinate : int or str, optional
+        The coordinate whose peak is read, by index or name (default: the first coordinate
+        without stops, else the constrained one; for the paper's blade x). The variables
+        keep their names (``x_max_*``); their labels name the coordinate and its unit, and
+        the attributes ``coordinate`` and ``coordinate_label`` say which it is (not set for
+        the paper's route, whose dataset is as before structures).
 
     Returns
     -------
@@ -676,14 +888,18 @@ def peak_response(
     True
     """
     from ..engine.simulate import DEFAULT_STICK_VELOCITY
-    from ..structures import Structure, paper_parameters
+    from ..structures import Structure
 
-    # A paper_blade structure is analysed as the parameters it was built from.
+    # A paper_blade structure read at x is analysed as the parameters it was built from.
     several = not isinstance(params, Parameters | Structure)
-    cases = [_check_impacting(paper_parameters(c) if isinstance(c, Structure) else c)
-             for c in (params if several else [params])]
-    if not cases:
+    try:
+        raw = list(params) if several and not isinstance(params, str) else [params]
+    except TypeError:
+        raw = [params]  # not a sequence: refused below as the wrong type
+    if not raw:
         raise ParameterError("params", params, "a Parameters or a non-empty sequence of them")
+    cases, read = _peak_cases(raw, coordinate)
+    general = read is not None
     fs = _check_forces(forces)
     sig = _check_grid(sigma)
     if method not in PEAK_METHODS:
@@ -710,7 +926,8 @@ def peak_response(
     if method == "orbits":
         chunks = [sig[i:i + _ORBIT_CHUNK] for i in range(0, sig.size, _ORBIT_CHUNK)]
         for c in cases:
-            tasks += [(_orbit_task, (c, ch, fs, n_per)) for ch in chunks]
+            tasks += [(_structure_orbit_task, (c, read, ch, fs, n_per)) if general
+                      else (_orbit_task, (c, ch, fs, n_per)) for ch in chunks]
         results = _run_tasks(tasks, executor, progress)
         per = len(chunks)
         for ci in range(len(cases)):
@@ -720,10 +937,11 @@ def peak_response(
     else:
         for c in cases:
             for f in fs:
-                pf = c.replace(force=float(f))
-                tasks.append((_sim_sweep_task, (pf, sig, tr, rec, samples, sv, ipp)))
+                pf = c.with_force(float(f)) if general else c.replace(force=float(f))
+                extra = (read,) if general else ()
+                tasks.append((_sim_sweep_task, (pf, sig, tr, rec, samples, sv, ipp, *extra)))
                 tasks.append((_sim_sweep_task, (pf, sig[::-1].copy(), tr, rec, samples, sv,
-                                                ipp)))
+                                                ipp, *extra)))
         results = _run_tasks(tasks, executor, progress)
         for ci in range(len(cases)):
             rows = {k: [] for k in ("peak", "first", "second", "impacts", "sticks", "ok",
@@ -735,43 +953,55 @@ def peak_response(
                     row.append(np.stack([up[k], dn[k][::-1]]))
             for k, v in rows.items():
                 data.setdefault(k, []).append(np.stack(v))  # (F, 2, S)
-    locked = [_locked_peak(c, sig, zeta) for c in cases]
+    locked = [_structure_locked_peak(c, read, sig, zeta) if general
+              else _locked_peak(c, sig, zeta) for c in cases]
     lk = np.array([lp[0] for lp in locked])[:, None] * fs[None, :]
     lks = np.broadcast_to(np.array([lp[1] for lp in locked])[:, None], lk.shape)
 
+    # Labels by the read coordinate's own name and unit (the paper: x in ψ₀).
+    if general:
+        st0 = cases[0]
+        x, unit = st0.names[read], st0.units[read]
+        held = f"{st0.names[st0.constrained[0]]} held at 0"
+        f_text, f_cr = "forcing amplitude a", "a <= a_cr"
+    else:
+        x, unit, held = "x", "psi0", "the absorber locked"
+        f_text, f_cr = "force amplitude f", "f <= f_cr"
     fdim = ("case", "force")
     ds_vars: dict[str, Any] = {
-        "x_max_locked": cf_variable(lk, fdim, f"peak |x| with the absorber locked (ζ = {zeta:g})", "psi0"),
+        "x_max_locked": cf_variable(lk, fdim, f"peak |{x}| with {held} (ζ = {zeta:g})", unit),
         "sigma_locked": cf_variable(lks, fdim, "σ of the locked peak"),
     }
     coords: dict[str, Any] = {
-        "force": ("force", fs, cf_attrs("force amplitude f", "1")),
-        **_case_coords(cases),
+        "force": ("force", fs, cf_attrs(f_text, "1")),
+        **(_structure_case_coords(cases) if general else _case_coords(cases)),
     }
     if method == "orbits":
         names = {
-            "periodic": "peak |x|, paper's reading (stable symmetric orbits, penetrating allowed)",
-            "physical": "peak |x|, stable and physical symmetric orbits only",
-            "linear": "peak |x| of the non-impacting response where f <= f_cr",
+            "periodic": f"peak |{x}|, paper's reading (stable symmetric orbits, penetrating "
+                        "allowed)",
+            "physical": f"peak |{x}|, stable and physical symmetric orbits only",
+            "linear": f"peak |{x}| of the non-impacting response where {f_cr}",
         }
         for key, ln in names.items():
-            ds_vars[f"x_max_{key}"] = cf_variable(np.stack(data[key]), fdim, ln, "psi0")
+            ds_vars[f"x_max_{key}"] = cf_variable(np.stack(data[key]), fdim, ln, unit)
             ds_vars[f"sigma_{key}"] = cf_variable(np.stack(data[f"sigma_{key}"]), fdim,
                                           f"σ where x_max_{key} is reached")
-        ds_vars["impact_fraction"] = cf_variable(np.stack(data["n_required"]) / sig.size, fdim,
-                                         "share of the σ grid with f > f_cr (impacts required)")
+        ds_vars["impact_fraction"] = cf_variable(
+            np.stack(data["n_required"]) / sig.size, fdim,
+            f"share of the σ grid with {f_cr.replace('<=', '>')} (impacts required)")
         ds_vars.update(_recommend(None, None, None, None, cases, tol, grid_tol, 0, sig,
-                                  shape=(len(cases), fs.size)))
+                                  shape=(len(cases), fs.size), read=(x, unit)))
     else:
         peak = np.stack(data["peak"])  # (C, F, 2, S)
         best = peak.max(axis=(2, 3))
         flat = peak.reshape(peak.shape[0], peak.shape[1], -1)
         k = np.argmax(flat, axis=-1) % sig.size
         sdims = ("case", "force", "sweep", "sigma")
-        ds_vars["x_max_simulated"] = cf_variable(best, fdim, "simulated peak |x| (max of up and down "
-                                         "sweeps)", "psi0")
+        ds_vars["x_max_simulated"] = cf_variable(
+            best, fdim, f"simulated peak |{x}| (max of up and down sweeps)", unit)
         ds_vars["sigma_simulated"] = cf_variable(sig[k], fdim, "σ of the simulated peak")
-        ds_vars["x_settled"] = cf_variable(peak, sdims, "peak |x| of the settled motion", "psi0")
+        ds_vars["x_settled"] = cf_variable(peak, sdims, f"peak |{x}| of the settled motion", unit)
         ds_vars["impacts"] = cf_variable(np.stack(data["impacts"]), sdims,
                                  "impacts simulated at this σ (transient + record)")
         ds_vars["sticking"] = cf_variable(np.stack(data["sticks"]), sdims,
@@ -781,18 +1011,26 @@ def peak_response(
                                     "(0 t_end, 1 max_impacts, 2 max_steps, 3 stagnated)")
         halves = [np.stack(data[h]).max(axis=(2, 3)) for h in ("first", "second")]
         ds_vars["x_max_first_half"] = cf_variable(
-            halves[0], fdim, "simulated peak |x| over the first half of each record", "psi0")
+            halves[0], fdim, f"simulated peak |{x}| over the first half of each record", unit)
         ds_vars["x_max_second_half"] = cf_variable(
-            halves[1], fdim, "simulated peak |x| over the second half of each record", "psi0")
+            halves[1], fdim, f"simulated peak |{x}| over the second half of each record", unit)
         cut = np.stack(data["cut"]).any(axis=(2, 3))
         ds_vars.update(_recommend(peak, halves[0], halves[1], cut, cases, tol, grid_tol, rec,
-                                  sig, transient=tr))
+                                  sig, transient=tr, read=(x, unit)))
     if method != "orbits":
         coords["sigma"] = ("sigma", sig, cf_attrs("rotor speed σ = Ω/ω₀", "omega0"))
         coords["sweep"] = ("sweep", np.array(["up", "down"]), {"long_name": "sweep direction"})
-    attrs = {k: v for k, v in cases[0].to_attrs().items() if k != "force"}
+    if general:
+        attrs = {k: v for k, v in cases[0].attrs.items()
+                 if isinstance(v, str | int | float) and not isinstance(v, bool)}
+        attrs.update(coordinate=x, coordinate_label=cases[0].label(read),
+                     constrained_coordinate=cases[0].names[cases[0].constrained[0]])
+        title = f"Peak response of {x} vs forcing amplitude: {cases[0].title or 'structure'}"
+    else:
+        attrs = {k: v for k, v in cases[0].to_attrs().items() if k != "force"}
+        title = "Peak blade response vs force amplitude"
     attrs.update(
-        title="Peak blade response vs force amplitude", method=method,
+        title=title, method=method,
         sigma_min=float(sig[0]), sigma_max=float(sig[-1]), sigma_points=int(sig.size),
         locked_damping=zeta, peak_tolerance=tol, peak_grid_tolerance=grid_tol,
     )

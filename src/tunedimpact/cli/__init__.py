@@ -20,6 +20,7 @@ from . import orbits as _orbits
 from . import peak as _peak
 from . import reproduce as _reproduce
 from . import simulate as _simulate
+from . import structures as _structures
 from . import study as _study
 
 __all__ = ["app", "main", "UserError", "fail"]

@@ -65,7 +65,8 @@ def study_command(
     console.print(f"wrote {out}: {ok} points ok, {failed} failed, {elapsed:.1f} s")
     if as_json:
         print_json("study", {
-            "spec": str(spec), "analysis": s.analysis, "title": s.title,
+            "spec": str(spec), "analysis": s.analysis, "structure": s.builder,
+            "title": s.title,
             "dims": list(s.dims), "shape": list(s.shape), "points": math.prod(s.shape),
             "block": s.block, "points_ok": ok, "points_failed": failed,
             "points_not_computed": int((ds["status"] == -1).sum()),

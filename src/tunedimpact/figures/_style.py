@@ -22,6 +22,25 @@ FREQUENCY = "[ω₀]"
 
 SIGMA_LABEL = f"rotor speed σ = Ω/ω₀ {RATIO}"
 FORCE_LABEL = f"force amplitude f {RATIO}"
+#: Bracket of a structure coordinate's unit (``Structure.units``) in an axis label.
+_UNIT_SUFFIX = {"1": RATIO, "psi0": ANGLE, "psi0 omega0": VELOCITY}
+
+
+def unit_suffix(unit: str) -> str:
+    """The bracket after an axis label for a structure coordinate's unit.
+
+    Parameters
+    ----------
+    unit : str
+        ``Structure.units[i]`` (``"1"``: dimensionless, ``"psi0"``: the paper's ψ₀, or a
+        UDUNITS string such as ``"m"``).
+
+    Returns
+    -------
+    str
+        ``[–]``, ``[ψ₀]``, or ``[unit]``.
+    """
+    return _UNIT_SUFFIX.get(unit, f"[{unit}]")
 
 _SYMBOLS = (("mass_ratio", "μ"), ("delta", "δ"), ("alpha", "α"), ("tuning", "ñ"),
             ("order", "n"), ("restitution", "e"), ("force", "f"), ("sigma", "σ"))

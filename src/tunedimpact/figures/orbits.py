@@ -17,9 +17,9 @@ import xarray as xr
 from ..analysis.orbits import bifurcations_dataset, locate_bifurcations, orbit_curve, response_curve
 from ..structures.parameters import Parameters
 from . import register
-from ._style import ANGLE, SIGMA_LABEL, VELOCITY, case_text, legend_outside
+from ._style import ANGLE, SIGMA_LABEL, VELOCITY, case_text, legend_outside, unit_suffix
 
-__all__ = ["FIG8", "compute_fig8", "plot_fig8", "plot_orbit_overlay"]
+__all__ = ["FIG8", "compute_fig8", "plot_fig8", "plot_orbit_overlay", "plot_structure_response"]
 
 #: Caption of Fig. 8 (and Fig. 9): δ = 0.67, α = 0.84, e = 0.8, μ = 0.024, ñ = 3.007,
 #: f = 0.005, n = 3; no damping is stated.
@@ -166,6 +166,68 @@ def plot_orbit_overlay(ax, params: Parameters, sigma: float, *, branch: int = 0,
     kw.update(line_kw)
     ax.plot(ds["y"].values, ds["ydot"].values, **kw)
     return ds
+
+
+def plot_structure_response(structure, ds: xr.Dataset, coordinate: int | str | None = None,
+                            ax=None):
+    """Peak of one coordinate of a structure's symmetric orbits versus σ (as Fig. 8 (a)).
+
+    Stable physical orbits solid, unstable or penetrating ones dotted, the non-impacting
+    response dashed where it stays inside the stops; the axes are labelled by the
+    structure's own coordinate names and units (:meth:`Structure.label`).
+
+    Parameters
+    ----------
+    structure : Structure
+        The structure the curve was computed for (names and units).
+    ds : xarray.Dataset
+        :func:`tunedimpact.analysis.orbits.response_curve` of ``structure`` at one force.
+    coordinate : int or str, optional
+        Which coordinate, by index or name (default: the first without stops, else the
+        constrained one).
+    ax : matplotlib Axes, optional
+        Where to draw (default: a new figure).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    from ..structures.parameters import ParameterError
+
+    if "peak" not in ds or "force" in ds.dims:
+        raise ParameterError("ds", "<dataset>", "a structure's response_curve at one force")
+    names = list(structure.names)
+    if coordinate is None:
+        k = structure.free[0] if structure.free else structure.constrained[0]
+    elif isinstance(coordinate, str) and coordinate in names:
+        k = names.index(coordinate)
+    elif (isinstance(coordinate, int | np.integer) and not isinstance(coordinate, bool)
+          and 0 <= coordinate < len(names)):
+        k = int(coordinate)
+    else:
+        raise ParameterError("coordinate", coordinate,
+                             f"a coordinate name ({', '.join(names)}) or an index")
+    if ax is None:
+        _fig, ax = plt.subplots(figsize=(6.0, 4.0), layout="constrained")
+    sig = ds["sigma"].values
+    pk = ds["peak"].values[..., k]  # (sigma, branch)
+    good = (ds["stable"].values == 1) & (ds["physical"].values == 1)
+    for br in range(pk.shape[-1]):
+        ax.plot(sig, np.where(good[:, br], pk[:, br], np.nan), "-", lw=1.4, color="k",
+                gid=f"stable:{br}", label="stable, physical" if br == 0 else None)
+        ax.plot(sig, np.where(~good[:, br], pk[:, br], np.nan), ":", lw=1.0, color="0.4",
+                gid=f"other:{br}", label="unstable or penetrating" if br == 0 else None)
+    lin = ds["Z_linear"].values[:, k]
+    fits = ds["impacts_required"].values == 0
+    ax.plot(sig, np.where(fits, lin, np.nan), "--", color="tab:blue", gid="linear",
+            label="non-impacting response")
+    ax.set_xlabel(SIGMA_LABEL)
+    ax.set_ylabel(f"peak |{names[k]}| {unit_suffix(structure.units[k])}")
+    ax.set_title(structure.title or "structure", fontsize=9)
+    legend_outside(ax, fontsize=7)
+    return ax
 
 
 register(8, "Symmetric impacting response through resonance")(compute_fig8, plot_fig8)

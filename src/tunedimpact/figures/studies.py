@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .._labels import cf_attrs
+from .._labels import SCALES, cf_attrs
 from ..analysis.sweeps import (
     LOCKED_DAMPING,
     READING_CONVERGED,
@@ -20,7 +20,16 @@ from ..analysis.sweeps import (
 )
 from ..structures.parameters import Parameters
 from . import register
-from ._style import ANGLE, FORCE_LABEL, SIGMA_LABEL, case_text, legend_below, legend_outside
+from ._style import (
+    ANGLE,
+    FORCE_LABEL,
+    RATIO,
+    SIGMA_LABEL,
+    case_text,
+    legend_below,
+    legend_outside,
+    unit_suffix,
+)
 
 __all__ = [
     "FIG11_CASES",
@@ -136,6 +145,10 @@ def compute_fig11(quick: bool = False) -> xr.Dataset:
 def plot_peak_response(ds: xr.Dataset, ax=None, *, color=None, label: str = ""):
     """Draw one peak-response curve set (a :func:`peak_response` result without ``case``).
 
+    The paper's blade is labelled x_max in ψ₀ against f; any other structure by the name and
+    unit of the coordinate read (the result's ``coordinate`` attribute) against its forcing
+    amplitude a.
+
     Parameters
     ----------
     ds : xarray.Dataset
@@ -165,10 +178,23 @@ def plot_peak_response(ds: xr.Dataset, ax=None, *, color=None, label: str = ""):
     if "x_max_simulated" in ds:
         ax.plot(f, ds["x_max_simulated"].values, "o", color=color, gid="simulated",
                 label=f"{pre}simulated")
-    ax.plot(f, ds["x_max_locked"].values, ":", color="0.4", gid="locked",
-            label=f"locked (ζ = {ds.attrs.get('locked_damping', LOCKED_DAMPING):g})")
-    ax.set_xlabel(FORCE_LABEL)
-    ax.set_ylabel(f"peak blade response x_max {ANGLE}")
+    zl = ds.attrs.get("locked_damping", LOCKED_DAMPING)
+    name = ds.attrs.get("coordinate")
+    if name is None:  # the paper's blade: x in ψ₀, the absorber locked
+        ax.plot(f, ds["x_max_locked"].values, ":", color="0.4", gid="locked",
+                label=f"locked (ζ = {zl:g})")
+        ax.set_xlabel(FORCE_LABEL)
+        ax.set_ylabel(f"peak blade response x_max {ANGLE}")
+    else:  # another structure: its read coordinate's own name and unit
+        if np.isfinite(ds["x_max_locked"].values).any():
+            held = ds.attrs.get("constrained_coordinate", "constrained coordinate")
+            ax.plot(f, ds["x_max_locked"].values, ":", color="0.4", gid="locked",
+                    label=f"{held} held at 0 (ζ = {zl:g})")
+        ax.set_xlabel(f"forcing amplitude a {RATIO}")
+        unit = ds["x_max_locked"].attrs.get("units", "1")
+        if ds["x_max_locked"].attrs.get("comment") == SCALES["psi0"]:
+            unit = "psi0"
+        ax.set_ylabel(f"peak response max|{name}| {unit_suffix(unit)}")
     legend_outside(ax, fontsize=7)
     return ax
 

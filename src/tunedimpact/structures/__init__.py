@@ -5,23 +5,35 @@ stiffness K₀ + σ²K₁, damping, engine-order forcing, constrained coordinate
 impact laws, names and units); :meth:`Structure.at` gives the :class:`LinearSystem` the
 engine flies at one speed. Builders: :func:`paper_blade` (the paper's blade–absorber model,
 from :class:`~tunedimpact.structures.parameters.Parameters` or a physical design) and
-:func:`impact_oscillator` (the 1-DOF impact oscillator). :mod:`.parameters` holds the paper's
+:func:`impact_oscillator` (the 1-DOF impact oscillator), registered by name in
+:mod:`.builders` (:func:`build_structure`, for specs and design files), and
+:func:`multi_absorber_blade` (the paper's blade with several absorbers, each an
+:class:`Absorber`; :func:`multi_absorber_tuning` for the tuning band). :mod:`.parameters` holds the paper's
 dimensionless model (M, K(σ), C(σ), the impact laws) and :mod:`.units` the physical designs
 and design files. Nothing here imports from the layers above.
 """
 
 from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
+from .builders import BUILDERS, StructureBuilder, build_structure, register_builder
 from .impact_oscillator import impact_oscillator
 from .linear_system import LinearSystem
+from .multi_absorber import Absorber, multi_absorber_blade, multi_absorber_tuning
 from .paper_blade import paper_blade, paper_blade_tuning, paper_parameters
 
 __all__ = [
+    "BUILDERS",
+    "StructureBuilder",
+    "build_structure",
+    "register_builder",
     "EngineOrderForcing",
     "LinearSystem",
     "Stops",
     "Structure",
     "TuningFamily",
     "impact_oscillator",
+    "Absorber",
+    "multi_absorber_blade",
+    "multi_absorber_tuning",
     "paper_blade",
     "paper_blade_tuning",
     "paper_parameters",

@@ -737,6 +737,9 @@ class DesignFile:
     sigma_range : (float, float) or None
         Resonance search range as σ (``[operating] speed_range`` or ``sigma_range``).
     path : Path or None
+    structure : str
+        The structure builder the file describes (its top-level ``structure`` key; default
+        ``"paper_blade"``, the only one a design or parameters table describes so far).
     """
 
     parameters: Parameters
@@ -744,6 +747,21 @@ class DesignFile:
     sigmas: tuple[float, ...] = ()
     sigma_range: tuple[float, float] | None = None
     path: Path | None = None
+    structure: str = "paper_blade"
+
+    def to_structure(self):
+        """The :class:`~tunedimpact.structures.Structure` the file describes.
+
+        Returns
+        -------
+        Structure
+            For the paper's blade :func:`~tunedimpact.structures.paper_blade` of the design
+            (or of the parameters), with the design's physical scales in ``attrs``.
+        """
+        from .paper_blade import paper_blade
+
+        # Only the paper's blade has design files so far (see _design_structure).
+        return paper_blade(self if self.design is not None else self.parameters)
 
     @property
     def sigma(self) -> float:
@@ -761,6 +779,21 @@ _DESIGN_KEYS = {f.name for f in dataclasses.fields(Design)}
 _PARAM_KEYS = {f.name for f in dataclasses.fields(Parameters)} | {"gamma"}
 _PARAM_REQUIRED = ("mass_ratio", "alpha", "delta", "order")
 _OPERATING_KEYS = {"speeds", "sigma", "speed_range", "sigma_range"}
+
+
+def _design_structure(value: Any, src: str) -> str:
+    """The top-level ``structure`` of a design file: a registered builder that a
+    ``[design]`` or ``[parameters]`` table describes (the paper's blade so far)."""
+    from .builders import BUILDERS
+
+    allowed = sorted(name for name, b in BUILDERS.items() if b.from_design)
+    if not isinstance(value, str) or value not in allowed:
+        what = ("a structure builder without design files" if value in BUILDERS
+                else "not a known structure")
+        raise ParameterError("structure", value,
+                             f"one of {', '.join(allowed)} (the structures a design file "
+                             f"describes; in {src})", problem=f"is {what}")
+    return value
 
 
 def _check_keys(table: dict, allowed: set[str], where: str, source: str) -> None:
@@ -789,7 +822,9 @@ def load_design(path: str | Path) -> DesignFile:
 
     and optionally ``[operating]`` with ``speeds`` (list of strings with units, needs
     ``[design]``) or ``sigma`` (list of numbers), and ``speed_range`` / ``sigma_range``
-    (two values) for the resonance search.
+    (two values) for the resonance search. A top-level ``structure = "paper_blade"`` says
+    which structure the file describes (default the paper's blade; a name that is not a
+    registered builder with design files is refused, naming the allowed ones).
 
     Parameters
     ----------
@@ -818,7 +853,8 @@ def load_design(path: str | Path) -> DesignFile:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DesignError(str(p), f"malformed TOML: {exc}") from None
     src = str(p)
-    _check_keys(data, {"design", "parameters", "operating"}, "top level", src)
+    _check_keys(data, {"design", "parameters", "operating", "structure"}, "top level", src)
+    structure = _design_structure(data.pop("structure", "paper_blade"), src)
     for key in data:
         if not isinstance(data[key], dict):
             raise DesignError(key, f"must be a table [{key}] in {src}")
@@ -910,7 +946,7 @@ def load_design(path: str | Path) -> DesignFile:
                 sigma = tuple(sig)
             else:
                 sigma_range = _range(key, sig)
-    return DesignFile(params, design, sigma, sigma_range, p)
+    return DesignFile(params, design, sigma, sigma_range, p, structure)
 
 
 def _speed_str(key: str, value: str) -> str:

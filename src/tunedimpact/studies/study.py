@@ -39,6 +39,7 @@ import numpy as np
 
 from ..budget import STUDY_LOAD_FACTOR, STUDY_POINT_OVERHEAD, Plan, count
 from ..outputs import hold_interrupts, interrupt_pending
+from ..structures.builders import DEFAULT_BUILDER, build_structure, get_builder
 from ..structures.parameters import PARAMETER_FIELDS, ParameterError, Parameters
 
 __all__ = [
@@ -68,7 +69,8 @@ GRID_FIELDS = (
     "sigma",
 )
 SPEC_KEYS = (
-    "analysis", "parameters", "design", "grid", "sweep", "options", "execution", "title",
+    "analysis", "structure", "parameters", "design", "grid", "sweep", "options", "execution",
+    "title",
 )
 STATUS_OK, STATUS_FAILED = 0, 1
 
@@ -109,6 +111,14 @@ class Analysis:
         Allowed option names and their defaults.
     coords : callable or None
         ``coords(sweep, options) -> {dim: array}`` for the extra dimensions.
+    sweep_keys : tuple of str
+        The ``[sweep]`` axes it needs.
+    structures : bool
+        It also runs on a structure other than the paper's blade (a spec's ``[structure]``
+        table with another builder): then ``compute(structure: Structure, sigma, sweep,
+        options)`` and ``outputs(sweep, options, structure=structure)``, the structure
+        labelling the outputs by its coordinates' names and units. The paper's blade is
+        always given to ``compute`` as its Parameters.
     """
 
     name: str
@@ -118,6 +128,7 @@ class Analysis:
     options: dict[str, Any] = dataclasses.field(default_factory=dict)
     coords: Callable[..., dict[str, np.ndarray]] | None = None
     sweep_keys: tuple[str, ...] = ()
+    structures: bool = False
 
 
 ANALYSES: dict[str, Analysis] = {}
@@ -225,6 +236,9 @@ class StudySpec:
     title: str
     source: str  # canonical JSON, hashed to guard resumption
     design: dict[str, Any] | None = None  # a physical [design] base instead of [parameters]
+    #: ``{"builder": name, **fixed parameters}`` of a structure other than the paper's
+    #: blade (None: the paper's blade from ``base`` or ``design``).
+    structure: dict[str, Any] | None = None
 
     @property
     def digest(self) -> str:
@@ -244,8 +258,41 @@ class StudySpec:
         p, sigma, _design = self.point_at(index)
         return p, sigma
 
+    @property
+    def builder(self) -> str:
+        """Name of the structure builder (``"paper_blade"`` unless ``[structure]`` names
+        another)."""
+        return DEFAULT_BUILDER if self.structure is None else self.structure["builder"]
+
+    def structure_at(self, index: tuple[int, ...]):
+        """``(Structure, σ or None)`` at a grid index (any builder; the paper's blade from
+        its Parameters)."""
+        if self.structure is None:
+            from ..structures import paper_blade
+
+            p, sigma, design = self.point_at(index)
+            return paper_blade(p if design is None else design), sigma
+        kw = {k: v for k, v in self.structure.items() if k != "builder"}
+        sigma = None
+        for (name, axis), i in zip(self.grid.items(), index, strict=True):
+            if name == "sigma":
+                sigma = float(axis[i])
+            else:
+                kw[name] = float(axis[i])
+        return build_structure(self.builder, kw), sigma
+
+    def outputs(self) -> dict[str, tuple[tuple[str, ...], tuple[int, ...], dict]]:
+        """The analysis's per-point outputs (labelled by the structure for a
+        ``[structure]`` spec): ``{name: (extra dims, shape, attrs)}``."""
+        an = ANALYSES[self.analysis]
+        if self.structure is None:
+            return an.outputs(self.sweep, self.options)
+        first = tuple(0 for _ in self.grid)
+        return an.outputs(self.sweep, self.options, structure=self.structure_at(first)[0])
+
     def point_at(self, index: tuple[int, ...]):
-        """``(Parameters, σ or None, Design or None)`` at a grid index."""
+        """``(Parameters, σ or None, Design or None)`` at a grid index (the paper's blade;
+        see :meth:`structure_at` for a ``[structure]`` spec)."""
         kw = dict(self.base if self.design is None else self.design)
         sigma = None
         speed = None
@@ -420,6 +467,7 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     if name not in ANALYSES:
         raise SpecError("analysis", name, f"one of {', '.join(sorted(ANALYSES))}")
     an = ANALYSES[name]
+    data, structure = _parse_structure(data, an)
     base = data.get("parameters", {})
     if not isinstance(base, dict):
         raise SpecError("parameters", base, "a table")
@@ -449,6 +497,9 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         grid_fields = tuple(
             f for f in fields if f not in ("placement", "damping", "impact_law")
         ) + ("zeta1", "zeta2", "sigma", "speed")
+    if structure is not None:
+        builder = get_builder(structure["builder"])
+        grid_fields = tuple(q.name for q in builder.parameters if q.gridded) + ("sigma",)
     grid_in = data.get("grid", {})
     if not isinstance(grid_in, dict) or not grid_in:
         raise SpecError("grid", grid_in, "a non-empty table of axes")
@@ -458,6 +509,8 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
             raise SpecError(f"grid.{k}", v, f"one of {', '.join(grid_fields)}")
         if k in base or (design is not None and k in design):
             raise SpecError(f"grid.{k}", v, "not also fixed in [parameters] or [design]")
+        if structure is not None and k in structure["given"]:
+            raise SpecError(f"grid.{k}", v, "not also fixed in [structure]")
         convert = None
         if k in dims_of or k == "speed":
             convert = _grid_converter(k, dims_of.get(k), design)
@@ -476,6 +529,13 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     if not an.needs_sigma and speed_key in grid:
         raise SpecError(f"grid.{speed_key}", grid_in[speed_key],
                         f"absent for analysis {name!r} (use [sweep])")
+    reference = None  # the structure at the first grid point, for labels and checks
+    if structure is not None:
+        fixed = {k: v for k, v in structure.items()
+                 if k not in ("builder", "given") and k not in grid}
+        structure = {"builder": structure["builder"], **fixed}
+        first_kw = {**fixed, **{k: float(a[0]) for k, a in grid.items() if k != "sigma"}}
+        reference = _checked_structure(structure["builder"], first_kw, grid)
     sweep_in = data.get("sweep", {})
     if not isinstance(sweep_in, dict):
         raise SpecError("sweep", sweep_in, "a table")
@@ -503,9 +563,9 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
         options[k] = v
     # An axis that the analysis itself produces (e.g. the force levels of a peak-response
     # sweep) cannot also be a grid axis: the stored dimensions would collide.
-    produced = set(an.sweep_keys) | {
-        d for dims_, _shape, _attrs in an.outputs(sweep, options).values() for d in dims_
-    }
+    outs_now = (an.outputs(sweep, options) if reference is None
+                else an.outputs(sweep, options, structure=reference))
+    produced = set(an.sweep_keys) | {d for dims_, _shape, _attrs in outs_now.values() for d in dims_}
     if "force" in produced:
         # the physical force is the swept f in newtons: gridded, it would be ignored (the
         # sweep's forces are what is computed at every grid point)
@@ -541,6 +601,17 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
     title = data.get("title", "")
     if not isinstance(title, str):
         raise SpecError("title", title, "a string")
+    if structure is not None:
+        _check_structure_grid(structure, grid)
+        canonical = json.dumps(
+            {"analysis": name, "structure": structure,
+             "grid": {k: v.tolist() for k, v in grid.items()},
+             "sweep": {k: v.tolist() for k, v in sweep.items()},
+             "options": options, "block": block},
+            sort_keys=True,
+        )
+        return StudySpec(name, {}, grid, sweep, options, block, title, canonical, None,
+                         structure)
     # Check the parameters at the grid corners now, so a bad value fails before any work.
     spec_tmp = StudySpec(name, dict(base), grid, sweep, options, block, title, "", design)
     for corner in ({k: 0 for k in grid}, {k: len(v) - 1 for k, v in grid.items()}):
@@ -602,6 +673,98 @@ def parse_spec(data: dict[str, Any]) -> StudySpec:
                      None if design is None else dict(design))
 
 
+def _parse_structure(data: dict[str, Any], an: Analysis
+                     ) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The spec's ``[structure]`` table: ``(data, None)`` for the paper's blade (its
+    parameters in [structure] moved to [parameters], so that the spec is the one it was
+    before structures, digest included), else ``(data, {"builder", "given", **values})``."""
+    table = data.get("structure")
+    if table is None:
+        return data, None
+    if not isinstance(table, dict):
+        raise SpecError("structure", table, "a table with builder = \"<name>\" and its parameters")
+    if "builder" not in table:
+        raise SpecError("structure.builder", None, "given: the name of a structure builder "
+                        f"(one of {', '.join(sorted(_builders()))})", problem="is missing")
+    try:
+        b = get_builder(table["builder"])
+    except ParameterError as exc:
+        raise _as_spec_error(exc) from None
+    given = {k: v for k, v in table.items() if k != "builder"}
+    if b.name == DEFAULT_BUILDER:
+        base = data.get("parameters", {})
+        if not isinstance(base, dict):
+            raise SpecError("parameters", base, "a table")
+        for k, v in given.items():
+            if k in base:
+                raise SpecError(f"structure.{k}", v, "given once (it is also in [parameters])")
+            if k not in PARAMETER_FIELDS:
+                raise SpecError(f"structure.{k}", v, f"a parameter of builder 'paper_blade': "
+                                f"one of {', '.join(PARAMETER_FIELDS)}", problem="is not known")
+        if given and "design" in data:
+            raise SpecError(f"structure.{next(iter(given))}", next(iter(given.values())),
+                            "absent when a [design] table is given (the design sets it)")
+        out = {k: v for k, v in data.items() if k != "structure"}
+        if given:
+            out["parameters"] = {**base, **given}
+        return out, None
+    if not an.structures:
+        supported = sorted(k for k, a in ANALYSES.items() if a.structures)
+        raise SpecError("analysis", an.name, f"one of {', '.join(supported)} for structure "
+                        f"builder {b.name!r} (this analysis reads the paper's blade)")
+    for key in ("parameters", "design"):
+        if key in data:
+            raise SpecError(key, data[key], f"absent with [structure] builder = {b.name!r} "
+                            "(its parameters go in [structure])")
+    try:
+        values = b.values(given, "structure")
+    except ParameterError as exc:
+        raise _as_spec_error(exc) from None
+    return data, {"builder": b.name, "given": set(given), **values}
+
+
+def _as_spec_error(exc: ParameterError) -> SpecError:
+    """The same one-line message as a SpecError (field, value, problem, allowed)."""
+    head = f"{exc.field} = {exc.value!r} "
+    msg = str(exc)
+    problem = msg[len(head):].split(": must be ", 1)[0] if msg.startswith(head) else "is not valid"
+    return SpecError(exc.field, exc.value, exc.allowed, problem=problem)
+
+
+def _builders() -> list[str]:
+    from ..structures.builders import BUILDERS
+
+    return list(BUILDERS)
+
+
+def _checked_structure(builder: str, kw: dict[str, Any], grid: dict[str, np.ndarray]):
+    """The structure of ``builder`` at ``kw``; a bad value as a SpecError naming its key
+    (``grid.<name>`` for a gridded parameter, else ``structure.<name>``)."""
+    try:
+        return build_structure(builder, kw)
+    except ParameterError as exc:
+        key = exc.field.split(".", 1)[-1]
+        if key in grid:
+            raise SpecError(f"grid.{key}", exc.value, exc.allowed) from None
+        raise _as_spec_error(exc) from None
+
+
+def _check_structure_grid(structure: dict[str, Any], grid: dict[str, np.ndarray]) -> None:
+    """Build the structure at the grid's corners and at each axis value (the other axes at
+    their first value), so that a bad value fails before any work."""
+    fixed = {k: v for k, v in structure.items() if k != "builder"}
+    axes = {k: a for k, a in grid.items() if k != "sigma"}
+    if "sigma" in grid and np.any(grid["sigma"] < 0):
+        raise SpecError("grid.sigma", float(np.min(grid["sigma"])), "finite and >= 0")
+    for corner in (0, -1):
+        _checked_structure(structure["builder"],
+                           {**fixed, **{k: float(a[corner]) for k, a in axes.items()}}, grid)
+    first = {k: float(a[0]) for k, a in axes.items()}
+    for name, axis in axes.items():
+        for v in _checked_values(axis):
+            _checked_structure(structure["builder"], {**fixed, **first, name: float(v)}, grid)
+
+
 #: Grid values checked one by one when a spec is read (~50 µs each); a longer axis is
 #: checked at its ends and at this many evenly spaced values, and a point that still turns
 #: out invalid is stored as failed with its message, like any point whose analysis fails.
@@ -652,9 +815,12 @@ def _derived_outputs(spec: StudySpec) -> dict[str, tuple[tuple[str, ...], tuple[
     """Per-point variables stored beside the analysis outputs: the dimensionless groups the
     grid point has (μ, ñ, γ, and f, σ or the speed for a physical design) and, for a design
     with a rattle angle, every result in units of ψ₀ also as an angle [deg] and, for the
-    blade, a tip displacement [mm]. ``{name: (extra dims, shape, attrs)}``."""
+    blade, a tip displacement [mm]. ``{name: (extra dims, shape, attrs)}``. None for
+    another structure (its parameters are the grid's own axes)."""
     from .._labels import SCALES, cf_attrs
 
+    if spec.structure is not None:
+        return {}
     out: dict[str, tuple[tuple[str, ...], tuple[int, ...], dict]] = {
         "mu": ((), (), cf_attrs("mass ratio μ = m/M at the grid point")),
         "n_tilde": ((), (), cf_attrs("absorber tuning order ñ = √((α+δ)/γ) at the grid point")),
@@ -669,7 +835,7 @@ def _derived_outputs(spec: StudySpec) -> dict[str, tuple[tuple[str, ...], tuple[
         out["speed"] = ((), (), {"long_name": "rotor speed Ω at the grid point", "units": "rpm"})
     if spec.design.get("rattle_angle") is None and "rattle_angle" not in spec.grid:
         return out
-    outs = ANALYSES[spec.analysis].outputs(spec.sweep, spec.options)
+    outs = spec.outputs()
     for name, (edims, eshape, attrs) in outs.items():
         if attrs.get("comment") != SCALES["psi0"]:
             continue
@@ -705,7 +871,7 @@ def _derived_values(name: str, p: Parameters, sigma, design, values: dict) -> An
 def _compute_block(spec: StudySpec, outer: tuple[int, ...], sl: slice) -> dict[str, np.ndarray]:
     """Run the analysis on one block (executes on a worker)."""
     an = ANALYSES[spec.analysis]
-    outs = an.outputs(spec.sweep, spec.options)
+    outs = spec.outputs()
     derived = _derived_outputs(spec)
     n = sl.stop - sl.start
     result = {k: np.full((n,) + shp, np.nan)
@@ -714,6 +880,12 @@ def _compute_block(spec: StudySpec, outer: tuple[int, ...], sl: slice) -> dict[s
     messages = [""] * n
     for i, j in enumerate(range(sl.start, sl.stop)):
         try:
+            if spec.structure is not None:
+                st, sigma = spec.structure_at(outer + (j,))
+                values = an.compute(st, sigma, spec.sweep, spec.options)
+                for k in outs:
+                    result[k][i] = values[k]
+                continue
             p, sigma, design = spec.point_at(outer + (j,))
             values = an.compute(p, sigma, spec.sweep, spec.options)
             for k in outs:
@@ -733,7 +905,7 @@ def _create_store(spec: StudySpec, path: Path):
     import zarr
 
     an = ANALYSES[spec.analysis]
-    outs = an.outputs(spec.sweep, spec.options)
+    outs = spec.outputs()
     from ..outputs import remove_store, store_marker_attrs
 
     tmp = path.with_name(path.name + ".creating")
@@ -753,6 +925,10 @@ def _create_store(spec: StudySpec, path: Path):
         a[:] = axis
         if name == "speed":
             a.attrs.update({"long_name": "rotor speed Ω", "units": "rpm"})
+            continue
+        if spec.structure is not None and name != "sigma":
+            q = get_builder(spec.builder).parameter(name)
+            a.attrs.update(cf_attrs(q.description or name, q.unit))
             continue
         unit = SI_UNITS.get(DESIGN_DIMENSIONS.get(name, ""), "1")
         a.attrs.update(cf_attrs(_GRID_LONG_NAMES.get(name, name.replace("_", " ")),
@@ -809,6 +985,11 @@ def _create_store(spec: StudySpec, path: Path):
         "spec_sha256": spec.digest,
         **{f"parameter_{k}": v for k, v in spec.base.items()},
     })
+    if spec.structure is not None:
+        # The builder and its fixed parameters (zarr attrs take str, numbers and booleans).
+        root.attrs.update({"structure": spec.builder,
+                           **{f"structure_{k}": v for k, v in spec.structure.items()
+                              if k != "builder"}})
     # Array metadata never changes after creation (only chunks are written), so the
     # consolidated metadata stays valid and plain `xr.open_zarr(store)` opens it quietly.
     import warnings
@@ -1330,14 +1511,20 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 # -- built-in analyses -------------------------------------------------------------------
-def _modes_outputs(sweep, options):
+def _modes_outputs(sweep, options, structure=None):
+    if structure is not None:  # any structure: its N frequencies on a "mode" dimension
+        return {"omega": (("mode",), (structure.ndof,), {
+            "long_name": f"natural frequencies ω₁ … ω_{structure.ndof}, ascending "
+                         f"({structure.title or 'structure'})", "units": "1"})}
     return {
         "omega1": ((), (), {"long_name": "in-phase natural frequency ω₁", "units": "1"}),
         "omega2": ((), (), {"long_name": "out-of-phase natural frequency ω₂", "units": "1"}),
     }
 
 
-def _modes_compute(p: Parameters, sigma, sweep, options):
+def _modes_compute(p, sigma, sweep, options):
+    if not isinstance(p, Parameters):  # a Structure
+        return {"omega": p.modes(sigma)[0]}
     from ..structures.parameters import modes
 
     w, _phi = modes(p, sigma)
@@ -1345,7 +1532,7 @@ def _modes_compute(p: Parameters, sigma, sweep, options):
 
 
 register_analysis(
-    Analysis("modes", _modes_compute, _modes_outputs, needs_sigma=True)
+    Analysis("modes", _modes_compute, _modes_outputs, needs_sigma=True, structures=True)
 )
 
 
@@ -1366,7 +1553,7 @@ def study_plan(spec: StudySpec, workers: int | None = None) -> Plan:
         (:data:`~tunedimpact.budget.STUDY_LOAD_FACTOR` × stored bytes per point × points) and
         the blocks held by the workers.
     """
-    outs = ANALYSES[spec.analysis].outputs(spec.sweep, spec.options)
+    outs = spec.outputs()
     per_point = 8 * sum(math.prod(shape) for _dims, shape, _attrs in outs.values())
     per_point += STUDY_POINT_OVERHEAD
     npoints = math.prod(spec.shape)
