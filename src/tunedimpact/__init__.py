@@ -47,6 +47,7 @@ from .engine.simulate import SteadyState as SteadyState
 from .engine.simulate import impact_map as impact_map
 from .engine.simulate import simulate as simulate
 from .engine.simulate import steady_state as simulated_steady_state
+from .structures import Constraint as Constraint
 from .structures import EngineOrderForcing as EngineOrderForcing
 from .structures import LinearSystem as LinearSystem
 from .structures import Stops as Stops
@@ -96,6 +97,7 @@ __version__ = _installed_version()
 
 __all__ = [
     "LOCKED_DAMPING",
+    "Constraint",
     "LinearSystem",
     "bifurcation_diagram",
     "load_spec",

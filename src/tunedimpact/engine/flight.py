@@ -147,7 +147,10 @@ class FlightModel:
             )
         vec_inv = np.linalg.inv(vec)
         b = np.zeros(2 * n, dtype=complex)
-        b[n:] = mi @ system.force * np.exp(1j * system.phase)
+        if system.force_phase is None:
+            b[n:] = mi @ system.force * np.exp(1j * system.phase)
+        else:
+            b[n:] = mi @ system.complex_force
         lhs = 1j * system.omega * np.eye(2 * n) - a
         if np.min(np.abs(1j * system.omega - lam)) < 1e-13 * max(1.0, system.omega):
             raise ParameterError(
@@ -214,66 +217,203 @@ class FlightModel:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class HeldModel:
-    """The system with the stop coordinate held at ``value`` (z_j = value, z_j' = 0).
+    """The system with a set A of constraints held at their stops (c_i·z = b_i, c_i·z' = 0).
 
-    The remaining N−1 coordinates fly freely (:attr:`flight`, an exact :class:`FlightModel`
-    with the held coordinate's stiffness coupling as a constant force), and the force the
-    stop exerts on the held coordinate is the affine function (Appendix, Eq. 17)
+    The remaining m = N − |A| degrees of freedom fly freely: z = z_p + T q with T (N × m) a
+    basis of the motions the held constraints allow and z_p on the stops; :attr:`flight` is
+    the exact :class:`FlightModel` of q (the held coordinates' stiffness coupling enters as a
+    constant force). The force each held stop exerts (the Lagrange multiplier λ_i of
+    M z'' + C z' + K z = F + Σ c_i λ_i) is affine in the reduced state s_r = (q, q'):
 
-        F_c(τ) = force_row · s_r(τ) + Re(force_harmonic e^{iωτ}) + force_constant,
+        λ(τ) = force_row · s_r(τ) + Re(force_harmonic e^{iωτ}) + force_constant,
 
-    of the reduced state s_r. At an upper stop holding needs F_c ≤ 0, at a lower one F_c ≥ 0.
-    For N = 1 (single-degree-of-freedom oscillator) there is no reduced motion.
+    one row per held constraint (Appendix, Eq. 17 for the paper's one stop). At an upper
+    stop holding needs λ_i ≤ 0, at a lower one λ_i ≥ 0.
+
+    When every held constraint is a coordinate stop (c_i = e_j) the reduced coordinates are
+    the other coordinates themselves (T selects them, :attr:`keep`), and λ is the reaction
+    of the held coordinates' own equations of motion; otherwise T is an orthonormal basis of
+    the null space of the held normals and z_p their minimum-norm solution.
+
+    Attributes
+    ----------
+    system : LinearSystem
+    active : tuple of int
+        Indices of the held constraints.
+    values : tuple of float
+        The stop each is held at.
+    flight : FlightModel or None
+        The reduced motion (None when nothing is left to move, e.g. N = 1).
+    keep : ndarray of int or None
+        The free coordinates when every held constraint is a coordinate stop.
+    basis : ndarray, shape (N, m)
+        T.
+    offset : ndarray, shape (N,)
+        z_p.
+    force_row : ndarray, shape (|A|, 2m)
+    force_harmonic : ndarray, complex, shape (|A|,)
+    force_constant : ndarray, shape (|A|,)
     """
 
     system: LinearSystem
-    value: float
+    active: tuple
+    values: tuple
     flight: FlightModel | None
-    keep: np.ndarray
+    keep: np.ndarray | None
+    basis: np.ndarray
+    offset: np.ndarray
     force_row: np.ndarray
-    force_harmonic: complex
-    force_constant: float
+    force_harmonic: np.ndarray
+    force_constant: np.ndarray
 
     @classmethod
     def build(cls, system: LinearSystem, value: float) -> HeldModel:
-        """Build the held (constrained) motion at z_j = ``value`` (a stop, or 0 for locking)."""
-        j, n = system.stop, system.ndof
-        keep = np.array([i for i in range(n) if i != j], dtype=int)
+        """The single-stop system's stop coordinate held at ``value`` (a stop, or 0 for
+        locking): constraint 0 held."""
+        return cls.build_set(system, (0,), (float(value),))
+
+    @classmethod
+    def build_set(cls, system: LinearSystem, active, values) -> HeldModel:
+        """Hold the constraints ``active`` at ``values`` (one value each).
+
+        Raises
+        ------
+        ParameterError
+            If the held normals are linearly dependent, or the reduced motion is unstable,
+            defective or forced at an exact resonance (see :meth:`FlightModel.build`).
+        """
+        active = tuple(int(i) for i in active)
+        values = tuple(float(v) for v in values)
+        cons = [system.constraints[i] for i in active]
+        coords = [c.coordinate for c in cons]
+        if all(j >= 0 for j in coords):
+            return cls._by_coordinates(system, active, values, coords)
+        return cls._by_basis(system, active, values, cons)
+
+    @classmethod
+    def _by_coordinates(cls, system, active, values, coords) -> HeldModel:
+        n = system.ndof
+        held = np.array(coords, dtype=int)
+        keep = np.array([i for i in range(n) if i not in coords], dtype=int)
+        v = np.array(values)
         m, c, k = system.mass, system.damping, system.stiffness
         f, f0 = system.force, system.constant_force
+        plain = system.force_phase is None
         eph = np.exp(1j * system.phase)
-        if n == 1:
-            # F_c = K y − F cos(ωτ+φ) − F₀ with nothing else moving.
-            return cls(system, value, None, keep, np.zeros(0), complex(-f[0] * eph),
-                       float(k[0, 0] * value - f0[0]))
+        fh = None if plain else system.complex_force
+        basis = np.eye(n)[:, keep]
+        offset = np.zeros(n)
+        offset[held] = v
+        if keep.size == 0:
+            # λ_A = K_AA v − F_A e^{iωτ} − F₀_A with nothing else moving.
+            harm = -f[held] * eph if plain else -fh[held]
+            return cls(system, active, values, None, keep, basis, offset,
+                       np.zeros((held.size, 0)), np.asarray(harm, dtype=complex),
+                       k[np.ix_(held, held)] @ v - f0[held])
         mrr = m[np.ix_(keep, keep)]
         crr = c[np.ix_(keep, keep)]
         krr = k[np.ix_(keep, keep)]
-        krj = k[keep, j]
+        if held.size == 1:
+            # The single-stop arithmetic, operation for operation (reference results).
+            j, value = int(held[0]), float(v[0])
+            krj = k[keep, j]
+            cf = f0[keep] - krj * value
+        else:
+            cf = f0[keep] - k[np.ix_(keep, held)] @ v
         sub = LinearSystem(
             mass=mrr, damping=crr, stiffness=krr, force=f[keep], omega=system.omega,
-            phase=system.phase, constant_force=f0[keep] - krj * value, stop=0,
-            lower=-np.inf, upper=np.inf, restitution=system.restitution,
+            phase=system.phase, constant_force=cf, stop=0,
+            lower=-np.inf, upper=np.inf, restitution=0.0,
             direction=np.eye(len(keep))[0],
+            force_phase=None if plain else system.force_phase[keep],
         )
         flight = FlightModel.build(sub)
         mi = np.linalg.inv(mrr)
-        mjr, cjr, kjr = m[j, keep], c[j, keep], k[j, keep]
-        # z_r'' = M_rr⁻¹ (F_r cos + F₀_r − K_rj v − C_rr z_r' − K_rr z_r)
-        g = mjr @ mi
-        row = np.concatenate([kjr - g @ krr, cjr - g @ crr])
-        harm = complex((g @ f[keep] - f[j]) * eph)
-        const = float(g @ (f0[keep] - krj * value) + k[j, j] * value - f0[j])
-        return cls(system, value, flight, keep, row, harm, const)
+        if held.size == 1:
+            mjr, cjr, kjr = m[j, keep], c[j, keep], k[j, keep]
+            # z_r'' = M_rr⁻¹ (F_r cos + F₀_r − K_rj v − C_rr z_r' − K_rr z_r)
+            g = mjr @ mi
+            row = np.concatenate([kjr - g @ krr, cjr - g @ crr])[None, :]
+            harm = (g @ f[keep] - f[j]) * eph if plain else g @ fh[keep] - fh[j]
+            const = g @ (f0[keep] - krj * value) + k[j, j] * value - f0[j]
+            harm, const = np.array([harm], dtype=complex), np.array([float(const)])
+        else:
+            g = m[np.ix_(held, keep)] @ mi
+            row = np.hstack([k[np.ix_(held, keep)] - g @ krr, c[np.ix_(held, keep)] - g @ crr])
+            harm = ((g @ f[keep] - f[held]) * eph if plain else g @ fh[keep] - fh[held])
+            const = g @ cf + k[np.ix_(held, held)] @ v - f0[held]
+        return cls(system, active, values, flight, keep, basis, offset,
+                   np.ascontiguousarray(row, dtype=float), np.asarray(harm, dtype=complex),
+                   np.asarray(const, dtype=float))
+
+    @classmethod
+    def _by_basis(cls, system, active, values, cons) -> HeldModel:
+        import scipy.linalg
+
+        ca = np.array([c.normal for c in cons])
+        b = np.array(values)
+        if np.linalg.matrix_rank(ca) < len(cons):
+            raise ParameterError("constraints", f"<held normals of rank "
+                                 f"{np.linalg.matrix_rank(ca)}>", "linearly independent")
+        basis = scipy.linalg.null_space(ca)
+        offset = np.linalg.lstsq(ca, b, rcond=None)[0]
+        m, c, k = system.mass, system.damping, system.stiffness
+        fh = system.complex_force
+        f0 = system.constant_force
+        mi_full = np.linalg.inv(m)
+        # λ = −S⁻¹ C_A M⁻¹ (F̂ e^{iωτ} + F₀ − C z' − K z), S = C_A M⁻¹ C_Aᵀ
+        gmat = np.linalg.solve(ca @ mi_full @ ca.T, ca @ mi_full)
+        harm = -(gmat @ fh)
+        const = gmat @ (k @ offset) - gmat @ f0
+        mm = basis.shape[1]
+        if mm == 0:
+            return cls(system, active, values, None, None, basis, offset,
+                       np.zeros((len(cons), 0)), harm.astype(complex), const.astype(float))
+        fr = basis.T @ fh
+        sub = LinearSystem(
+            mass=basis.T @ m @ basis, damping=basis.T @ c @ basis,
+            stiffness=basis.T @ k @ basis, force=np.abs(fr), omega=system.omega,
+            constant_force=basis.T @ (f0 - k @ offset), stop=0, lower=-np.inf, upper=np.inf,
+            restitution=0.0, direction=np.eye(mm)[0], force_phase=np.angle(fr),
+        )
+        flight = FlightModel.build(sub)
+        row = np.hstack([gmat @ k @ basis, gmat @ c @ basis])
+        return cls(system, active, values, flight, None, basis, offset,
+                   np.ascontiguousarray(row, dtype=float), harm.astype(complex),
+                   const.astype(float))
+
+    @property
+    def value(self) -> float:
+        """The stop value of the first held constraint (single-stop systems)."""
+        return self.values[0]
+
+    def reduce(self, s) -> np.ndarray:
+        """Reduced state (q, q') of a full state (z, z') on the held stops."""
+        s = np.asarray(s, dtype=float)
+        n = self.system.ndof
+        if self.keep is not None:
+            return np.concatenate([s[..., self.keep], s[..., n + self.keep]], axis=-1)
+        return np.concatenate([s[..., :n] @ self.basis, s[..., n:] @ self.basis], axis=-1)
+
+    def expand(self, r) -> np.ndarray:
+        """Full state (z, z') of a reduced state (q, q')."""
+        r = np.asarray(r, dtype=float)
+        mm = self.basis.shape[1]
+        z = r[..., :mm] @ self.basis.T + self.offset
+        zd = r[..., mm:] @ self.basis.T
+        return np.concatenate([z, zd], axis=-1)
 
     def constraint_force(self, t0: float, s0_reduced, t) -> np.ndarray:
-        """F_c(τ) along the held motion from reduced state ``s0_reduced`` at τ₀."""
+        """λ(τ) along the held motion from reduced state ``s0_reduced`` at τ₀; shape
+        ``t.shape`` for one held constraint, ``t.shape + (|A|,)`` for several."""
         t = np.asarray(t, dtype=float)
-        cos_part = (self.force_harmonic * np.exp(1j * self.system.omega * t)).real
+        cos_part = (self.force_harmonic * np.exp(1j * self.system.omega * t)[..., None]).real
         if self.flight is None:
-            return cos_part + self.force_constant
-        s = self.flight.state(t0, s0_reduced, t)
-        return s @ self.force_row + cos_part + self.force_constant
+            out = cos_part + self.force_constant
+        else:
+            s = self.flight.state(t0, s0_reduced, t)
+            out = s @ self.force_row.T + cos_part + self.force_constant
+        return out[..., 0] if len(self.active) == 1 else out
 
 
 # ---------------------------------------------------------------------------------------

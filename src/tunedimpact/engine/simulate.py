@@ -45,7 +45,6 @@ import numpy as np
 
 from ..structures.parameters import ParameterError, Parameters, check_range, check_sigma
 from .flight import (
-    EXIT_LOWER,
     EXIT_NONE,
     EXIT_STEPS,
     EXIT_STICK,
@@ -124,51 +123,116 @@ _MESSAGES = {
 
 
 # ---------------------------------------------------------------------------------------
-# The model: free flight + the two held motions, as arrays for the kernel
+# The model: free flight + the held motions, as arrays for the kernel
 # ---------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True, eq=False)
 class HybridModel:
     """Everything the event loop needs for one :class:`LinearSystem`, built once.
+
+    The free flight is diagonalised at once; the held motions of a set of constraints
+    (which constraints are on which stop) are built the first time the motion needs them
+    and kept (for k constraints there are up to 3^k of them, and a run meets a handful).
 
     Attributes
     ----------
     system : LinearSystem
     flight : FlightModel
         Exact free flight.
-    held_upper, held_lower : HeldModel or None
-        Absorber held at the upper / lower stop (None for an infinite, absent stop).
     records : ModelRecord
-        The same model as the kernels take it (named records of arrays, see
-        :class:`ModelRecord`).
+        The free flight and the constraints as the kernels take them (:class:`ModelRecord`).
     """
 
     system: LinearSystem
     flight: FlightModel
-    held_upper: HeldModel | None
-    held_lower: HeldModel | None
     records: ModelRecord = dataclasses.field(repr=False)
+    # The held motions built so far: HeldModel per key, and the same as kernel records in a
+    # numba typed List with a typed Dict key → position (the kernel looks them up itself).
+    _held: dict = dataclasses.field(repr=False, default_factory=dict)
+    _held_list: Any = dataclasses.field(repr=False, default=None)
+    _held_index: Any = dataclasses.field(repr=False, default=None)
 
     @classmethod
     def build(cls, system: LinearSystem) -> HybridModel:
-        """Diagonalise the free and held motions of ``system`` (a few eigen-decompositions).
+        """Diagonalise the free motion of ``system``; held motions follow on demand.
+
+        For a single-stop system the motions held at either stop are built too, so that
+        errors in them (an unstable or resonant held motion) are reported here.
 
         Raises
         ------
         ParameterError
             If the system is unstable, defective, or forced at an undamped natural frequency
-            of the free or the held system (see :meth:`FlightModel.build`).
+            of the free or a held system (see :meth:`FlightModel.build`).
         """
         if not isinstance(system, LinearSystem):
             raise ParameterError("system", type(system).__name__, "a LinearSystem")
         fm = FlightModel.build(system)
-        hu = HeldModel.build(system, system.upper) if math.isfinite(system.upper) else None
-        hl = HeldModel.build(system, system.lower) if math.isfinite(system.lower) else None
-        return cls(system, fm, hu, hl, _kernel_records(system, fm, hu, hl))
+        model = cls(system, fm, _kernel_records(system, fm))
+        lst = nb.typed.List.empty_list(_HELD_TYPE)
+        idx = nb.typed.Dict.empty(nb.types.UniTuple(nb.types.int64, 2), nb.types.int64)
+        object.__setattr__(model, "_held_list", lst)
+        object.__setattr__(model, "_held_index", idx)
+        if system.n_constraints == 1:
+            for side in (1, -1):
+                if math.isfinite(system.upper if side == 1 else system.lower):
+                    model.held_set({0: side})
+        return model
 
     @functools.cached_property
     def _kernel_model(self) -> tuple:
         # :attr:`records` as the kernels are called with it (see _plain).
         return _plain(self.records)
+
+    def held_set(self, sides: dict[int, int]) -> HeldModel:
+        """The motion with constraints ``sides`` = {index: ±1} held at their upper (+1) or
+        lower (−1) stop (built once, then cached)."""
+        key = _held_key(sides)
+        got = self._held.get(key)
+        if got is not None:
+            return got
+        active = sorted(sides)
+        cons = self.system.constraints
+        values = [cons[i].upper if sides[i] == 1 else cons[i].lower for i in active]
+        held = HeldModel.build_set(self.system, active, values)
+        self._held[key] = held
+        self._held_index[key] = len(self._held_list)
+        self._held_list.append(_held_record(self.system, held, [sides[i] for i in active]))
+        return held
+
+    def _held_from_key(self, mask: int, upper: int) -> None:
+        self.held_set({i: (1 if upper >> i & 1 else -1)
+                       for i in range(self.system.n_constraints) if mask >> i & 1})
+
+    @property
+    def held_upper(self) -> HeldModel | None:
+        """Single-stop systems: the motion held at the upper stop (None if it is absent)."""
+        return self._single(1)
+
+    @property
+    def held_lower(self) -> HeldModel | None:
+        """Single-stop systems: the motion held at the lower stop (None if it is absent)."""
+        return self._single(-1)
+
+    def _single(self, side: int) -> HeldModel | None:
+        if self.system.n_constraints != 1:
+            raise ParameterError("system", f"<{self.system.n_constraints} constraints>",
+                                 "a single-stop system (use held_set)")
+        if not math.isfinite(self.system.upper if side == 1 else self.system.lower):
+            return None
+        return self.held_set({0: side})
+
+    def _record_sides(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        rec = self._held_list[index]
+        return np.asarray(rec.active), np.asarray(rec.sides)
+
+
+def _held_key(sides: dict[int, int]) -> tuple[int, int]:
+    mask = upper = 0
+    for i, sd in sides.items():
+        mask |= 1 << int(i)
+        if sd == 1:
+            upper |= 1 << int(i)
+    return mask, upper
 
 
 # ---------------------------------------------------------------------------------------
@@ -178,13 +242,14 @@ class HybridModel:
 # fields, so ``model.flight.lam`` in a kernel costs what a positional argument did (a
 # structref is a heap object behind a pointer), the kernels keep cache=True, and a
 # Python-built record needs no boxing code. A field is added in its record and where the
-# record is filled (:func:`_kernel_records`, or the call), nowhere else.
+# record is filled (:func:`_kernel_records`, :func:`_held_record`), nowhere else.
 #
-# Across the Python → kernel boundary the records travel as plain nested tuples (_plain)
-# and the kernel's first lines view them as the named records again (_model_view, Limits(*…)),
-# which compiles to nothing: numba's dispatcher fingerprints a named tuple field by field by
-# name (≈ 10 µs a call for the model, ≈ 1 µs as plain tuples), which single-impact
-# ``impact_map`` calls would feel.
+# Across the Python → kernel boundary the model travels as a plain nested tuple (_plain)
+# and the kernel's first lines view it as the named records again (_model_view), which
+# compiles to nothing: numba's dispatcher fingerprints a named tuple field by field by name
+# (≈ 10 µs a call for the model, ≈ 1 µs as plain tuples), which single-impact
+# ``impact_map`` calls would feel. The held motions, built on demand, live in a numba typed
+# List (one type for all of them) found through a typed Dict by their key.
 class FlightRecord(NamedTuple):
     """Closed-form flight s(τ) = Re(V e^{Λ(τ−τ₀)} w) + Re(S e^{iωτ}) + s_c (a kernel record).
 
@@ -193,13 +258,13 @@ class FlightRecord(NamedTuple):
     Attributes
     ----------
     lam : ndarray, complex, shape (K,)
-        Eigenvalues Λ of the state matrix (K = 2N, or 2N − 2 when held).
+        Eigenvalues Λ of the state matrix (K = 2N, or 2m for a held motion).
     vec, vec_inv : ndarray, complex, shape (K, K)
         Eigenvectors V and V⁻¹.
     harmonic : ndarray, complex, shape (K,)
         S of the particular solution.
     constant : ndarray, shape (K,)
-        s_c of the particular solution (for a held motion: that stop's).
+        s_c of the particular solution.
     omega : float
         Forcing frequency ω.
     half : ndarray of int64
@@ -218,62 +283,94 @@ class FlightRecord(NamedTuple):
     half_weight: np.ndarray
 
 
-class StopRecord(NamedTuple):
-    """The stops and the impact law z'⁺ = z'⁻ − (1 + e) z'⁻_j u (a kernel record).
+class ConstraintRecord(NamedTuple):
+    """The k gap functions g_i = c_i·z, their stops and impact laws (a kernel record).
 
     Attributes
     ----------
-    index : int
-        j, the coordinate limited by the stops.
-    lower, upper : float
-        Stop positions (±inf where absent).
-    restitution : float
-        e in [0, 1].
-    direction : ndarray, shape (N,)
-        Impact direction u (u[j] = 1).
+    normal : ndarray, shape (k, N)
+        c_i.
+    lower, upper : ndarray, shape (k,)
+        Stops (±inf where absent).
+    restitution : ndarray, shape (k,)
+        e_i in [0, 1].
+    direction : ndarray, shape (k, N)
+        Impact directions U_i (c_i·U_i = 1).
+    coordinate : ndarray of int64, shape (k,)
+        j when c_i = e_j (exact fast paths), else −1.
+    gap_modal : ndarray, complex, shape (k, 2N)
+        c_i · V[:N] — g_i along the free flight is Σ_k gap_modal[i, k] w_k e^{λ_k(τ−τ₀)}
+        + Re(gap_harmonic[i] e^{iωτ}) + gap_constant[i].
+    gap_harmonic : ndarray, complex, shape (k,)
+    gap_constant : ndarray, shape (k,)
     """
 
-    index: int
-    lower: float
-    upper: float
-    restitution: float
+    normal: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    restitution: np.ndarray
     direction: np.ndarray
+    coordinate: np.ndarray
+    gap_modal: np.ndarray
+    gap_harmonic: np.ndarray
+    gap_constant: np.ndarray
 
 
 class HeldRecord(NamedTuple):
-    """The absorber held at one stop: reduced flight and constraint force (a kernel record).
+    """A set of constraints held at their stops (a kernel record; see :class:`HeldModel`).
 
-    F_c = force_row · s_r + Re(force_harmonic e^{iωτ}) + force_constant (Appendix, Eq. 17)
-    in the reduced state s_r, and along a reduced flight with modal coefficients w the
-    exponential sum with d_k = modal_row[k] w_k, p = modal_harmonic, c = modal_constant.
-    For an absent (infinite) stop the record is a never-used placeholder of the same types.
+    λ = force_row · s_r + Re(force_harmonic e^{iωτ}) + force_constant per held constraint
+    (Appendix, Eq. 17 for the paper's one stop); along a reduced flight with modal
+    coefficients w the exponential sum with d_k = modal_row[a, k] w_k, p = modal_harmonic[a],
+    c = modal_constant[a]. The free constraints' gaps along it: gap_modal, gap_harmonic,
+    gap_constant as in :class:`ConstraintRecord`.
 
     Attributes
     ----------
     flight : FlightRecord
-        The reduced motion (empty for N = 1).
-    keep : ndarray of int64, shape (N − 1,)
-        The coordinates that stay free.
-    force_row : ndarray, shape (2N − 2,)
-    force_harmonic : complex
-    force_constant : float
-        F_c in the reduced state.
-    modal_row : ndarray, complex, shape (2N − 2,)
+        The reduced motion (empty when nothing is left to move).
+    active : ndarray of int64, shape (a,)
+        Held constraints.
+    sides : ndarray of int64, shape (a,)
+        +1 held at the upper stop, −1 at the lower.
+    keep : ndarray of int64, shape (m,)
+        The free coordinates (coordinate stops only, ``by_coordinate`` = 1).
+    by_coordinate : int
+        1 when every held constraint is a coordinate stop (reduce/expand by index).
+    basis : ndarray, shape (N, m)
+        T, z = offset + T q.
+    offset : ndarray, shape (N,)
+        z_p.
+    force_row : ndarray, shape (a, 2m)
+    force_harmonic : ndarray, complex, shape (a,)
+    force_constant : ndarray, shape (a,)
+    modal_row : ndarray, complex, shape (a, 2m)
         force_row · V_r.
-    modal_harmonic : complex
+    modal_harmonic : ndarray, complex, shape (a,)
         force_harmonic + force_row · S_r.
-    modal_constant : float
+    modal_constant : ndarray, shape (a,)
         force_constant + force_row · s_c.
+    gap_modal : ndarray, complex, shape (k, 2m)
+    gap_harmonic : ndarray, complex, shape (k,)
+    gap_constant : ndarray, shape (k,)
     """
 
     flight: FlightRecord
+    active: np.ndarray
+    sides: np.ndarray
     keep: np.ndarray
+    by_coordinate: int
+    basis: np.ndarray
+    offset: np.ndarray
     force_row: np.ndarray
-    force_harmonic: complex
-    force_constant: float
+    force_harmonic: np.ndarray
+    force_constant: np.ndarray
     modal_row: np.ndarray
-    modal_harmonic: complex
-    modal_constant: float
+    modal_harmonic: np.ndarray
+    modal_constant: np.ndarray
+    gap_modal: np.ndarray
+    gap_harmonic: np.ndarray
+    gap_constant: np.ndarray
 
 
 class ModelRecord(NamedTuple):
@@ -283,16 +380,12 @@ class ModelRecord(NamedTuple):
     ----------
     flight : FlightRecord
         Free flight of the whole system.
-    stops : StopRecord
-        Stops and impact law.
-    held_upper, held_lower : HeldRecord
-        Held at the upper / lower stop (same types, so a kernel picks one by ``side``).
+    constraints : ConstraintRecord
+        Gap functions, stops and impact laws.
     """
 
     flight: FlightRecord
-    stops: StopRecord
-    held_upper: HeldRecord
-    held_lower: HeldRecord
+    constraints: ConstraintRecord
 
 
 class Limits(NamedTuple):
@@ -323,28 +416,33 @@ class ImpactLog(NamedTuple):
     ----------
     time : ndarray, shape (C,)
     stop : ndarray of int8, shape (C,)
+        +1 upper, −1 lower.
+    constraint : ndarray of int64, shape (C,)
+        Which constraint.
     position, velocity_before, velocity_after : ndarray, shape (C, N)
     """
 
     time: np.ndarray
     stop: np.ndarray
+    constraint: np.ndarray
     position: np.ndarray
     velocity_before: np.ndarray
     velocity_after: np.ndarray
 
 
 class SegmentLog(NamedTuple):
-    """Start time, mode (0 free, ±1 held) and state of each piece of motion (a kernel record).
+    """Start time, motion (−1 free, else the held record's position) and state of each
+    piece of motion (a kernel record).
 
     Attributes
     ----------
     time : ndarray, shape (C,)
-    mode : ndarray of int8, shape (C,)
+    held : ndarray of int64, shape (C,)
     state : ndarray, shape (C, 2N)
     """
 
     time: np.ndarray
-    mode: np.ndarray
+    held: np.ndarray
     state: np.ndarray
 
 
@@ -354,65 +452,114 @@ def _plain(record) -> tuple:
 
 
 @nb.njit(cache=True, inline="always")
-def _held_view(p):
-    return HeldRecord(FlightRecord(*p[0]), *p[1:])
-
-
-@nb.njit(cache=True, inline="always")
 def _model_view(p):
     """The :class:`ModelRecord` that ``p`` = _plain(record) came from (costs nothing)."""
-    return ModelRecord(FlightRecord(*p[0]), StopRecord(*p[1]), _held_view(p[2]), _held_view(p[3]))
+    return ModelRecord(FlightRecord(*p[0]), ConstraintRecord(*p[1]))
 
 
-def _kernel_records(system, fm, hu, hl) -> ModelRecord:
-    n = system.ndof
-    ref = hu if hu is not None else hl
-    m2 = 2 * (n - 1)
-    if ref is None or ref.flight is None:
-        lam_r = np.zeros(0, complex)
-        v_r = np.zeros((0, 0), complex)
-        vi_r = np.zeros((0, 0), complex)
-        s_r = np.zeros(0, complex)
-        sc_up = np.zeros(0)
-        sc_lo = np.zeros(0)
-        row = np.zeros(0)
-    else:
-        lam_r = ref.flight.lam.astype(complex)
-        v_r = ref.flight.vec.astype(complex)
-        vi_r = ref.flight.vec_inv.astype(complex)
-        s_r = ref.flight.harmonic.astype(complex)
-        sc_up = hu.flight.constant.copy() if hu is not None else np.zeros(m2)
-        sc_lo = hl.flight.constant.copy() if hl is not None else np.zeros(m2)
-        row = ref.force_row.astype(float)
-    fh = complex(ref.force_harmonic) if ref is not None else 0j
-    fc_up = float(hu.force_constant) if hu is not None else 0.0
-    fc_lo = float(hl.force_constant) if hl is not None else 0.0
-    # F_c along the held motion as an exponential sum: d = (row·V_r) w_r, p = fh + row·S_r,
-    # c = fc + row·s_c (the constant part depends on which stop holds).
-    row_v = (row @ v_r) if m2 else np.zeros(0, complex)
-    p_f = fh + (complex(row @ s_r) if m2 else 0j)
-    c_up = fc_up + (float(row @ sc_up) if m2 else 0.0)
-    c_lo = fc_lo + (float(row @ sc_lo) if m2 else 0.0)
-    keep = np.array([i for i in range(n) if i != system.stop], dtype=np.int64)
+def _c(a, dtype) -> np.ndarray:
+    # Writable and C-contiguous: every held record must have the same numba type.
+    return np.array(a, dtype=dtype, order="C", copy=True)
+
+
+def _flight_record(fm: FlightModel | None, omega: float) -> FlightRecord:
+    if fm is None:
+        z = np.zeros(0, complex)
+        return FlightRecord(z, np.zeros((0, 0), complex), np.zeros((0, 0), complex), z.copy(),
+                            np.zeros(0), float(omega), np.zeros(0, np.int64), np.zeros(0))
     half, half_w = _conjugate_halves(fm.lam)
-    half_r, half_rw = _conjugate_halves(lam_r)
-    omega = float(fm.omega)
-    row_v = np.ascontiguousarray(row_v, dtype=complex)
+    return FlightRecord(_c(fm.lam, complex), _c(fm.vec, complex), _c(fm.vec_inv, complex),
+                        _c(fm.harmonic, complex), _c(fm.constant, float), float(omega),
+                        _c(half, np.int64), _c(half_w, float))
 
-    def held(sc, fc, c):
-        # Both stops share the reduced dynamics; only the constant parts differ.
-        return HeldRecord(FlightRecord(lam_r, v_r, vi_r, s_r, sc, omega, half_r, half_rw),
-                          keep, row, fh, fc, row_v, complex(p_f), c)
 
+def _gap_rows(system: LinearSystem, basis: np.ndarray, offset: np.ndarray, fm):
+    """g_i along a flight of q with z = offset + basis q: (modal rows, harmonic, constant).
+
+    A coordinate stop's row is the flight's own row (so the free flight's gap is z_j's
+    closed form exactly as for a single stop)."""
+    k = system.n_constraints
+    mm = basis.shape[1]
+    if fm is None:
+        return np.zeros((k, 0), complex), np.zeros(k, complex), np.array(
+            [float(c.normal @ offset) for c in system.constraints])
+    rows = np.zeros((k, 2 * mm), complex)
+    harm = np.zeros(k, complex)
+    const = np.zeros(k)
+    for i, c in enumerate(system.constraints):
+        ct = c.normal @ basis
+        nz = np.flatnonzero(ct)
+        if nz.size == 1 and ct[nz[0]] == 1.0 and not np.any(c.normal * offset):
+            q = int(nz[0])
+            rows[i] = fm.vec[q]
+            harm[i] = fm.harmonic[q]
+            const[i] = fm.constant[q]
+        else:
+            rows[i] = ct @ fm.vec[:mm]
+            harm[i] = ct @ fm.harmonic[:mm]
+            const[i] = ct @ fm.constant[:mm] + c.normal @ offset
+    return rows, harm, const
+
+
+def _kernel_records(system: LinearSystem, fm: FlightModel) -> ModelRecord:
+    n, k = system.ndof, system.n_constraints
+    cons = system.constraints
+    gm, gh, gc = _gap_rows(system, np.eye(n), np.zeros(n), fm)
     return ModelRecord(
-        flight=FlightRecord(fm.lam.astype(complex), fm.vec.astype(complex),
-                            fm.vec_inv.astype(complex), fm.harmonic.astype(complex),
-                            fm.constant.astype(float), omega, half, half_w),
-        stops=StopRecord(int(system.stop), float(system.lower), float(system.upper),
-                         float(system.restitution), system.direction.astype(float)),
-        held_upper=held(sc_up, fc_up, c_up),
-        held_lower=held(sc_lo, fc_lo, c_lo),
+        flight=_flight_record(fm, fm.omega),
+        constraints=ConstraintRecord(
+            normal=_c(np.array([c.normal for c in cons]).reshape(k, n), float),
+            lower=_c([c.lower for c in cons], float),
+            upper=_c([c.upper for c in cons], float),
+            restitution=_c([c.restitution for c in cons], float),
+            direction=_c(np.array([c.direction for c in cons]).reshape(k, n), float),
+            coordinate=_c([c.coordinate for c in cons], np.int64),
+            gap_modal=_c(gm, complex), gap_harmonic=_c(gh, complex),
+            gap_constant=_c(gc, float),
+        ),
     )
+
+
+def _held_record(system: LinearSystem, held: HeldModel, sides) -> HeldRecord:
+    fm = held.flight
+    a = len(held.active)
+    row = held.force_row
+    if fm is None:
+        row_v = np.zeros((a, 0), complex)
+        p_f = held.force_harmonic.astype(complex)
+        c_f = held.force_constant.astype(float)
+    else:
+        # λ along the held motion as an exponential sum: d = (row·V_r) w_r,
+        # p = fh + row·S_r, c = fc + row·s_c.
+        row_v = np.array([row[i] @ fm.vec for i in range(a)])
+        p_f = np.array([held.force_harmonic[i] + complex(row[i] @ fm.harmonic)
+                        for i in range(a)])
+        c_f = np.array([held.force_constant[i] + float(row[i] @ fm.constant)
+                        for i in range(a)])
+    gm, gh, gc = _gap_rows(system, held.basis, held.offset, fm)
+    keep = held.keep if held.keep is not None else np.zeros(0, np.int64)
+    return HeldRecord(
+        flight=_flight_record(fm, system.omega),
+        active=_c(held.active, np.int64), sides=_c(sides, np.int64), keep=_c(keep, np.int64),
+        by_coordinate=int(held.keep is not None), basis=_c(held.basis, float),
+        offset=_c(held.offset, float), force_row=_c(row, float),
+        force_harmonic=_c(held.force_harmonic, complex),
+        force_constant=_c(held.force_constant, float), modal_row=_c(row_v, complex),
+        modal_harmonic=_c(p_f, complex), modal_constant=_c(c_f, float),
+        gap_modal=_c(gm, complex), gap_harmonic=_c(gh, complex), gap_constant=_c(gc, float),
+    )
+
+
+def _placeholder_held() -> HeldRecord:
+    z1c, z2c = np.zeros(0, complex), np.zeros((0, 0), complex)
+    z1, z2, zi = np.zeros(0), np.zeros((0, 0)), np.zeros(0, np.int64)
+    return HeldRecord(FlightRecord(z1c, z2c, z2c.copy(), z1c.copy(), z1, 0.0, zi, z1.copy()),
+                      zi.copy(), zi.copy(), zi.copy(), 0, z2, z1.copy(), z2.copy(),
+                      z1c.copy(), z1.copy(), z2c.copy(), z1c.copy(), z1.copy(), z2c.copy(),
+                      z1c.copy(), z1.copy())
+
+
+_HELD_TYPE = nb.typeof(_placeholder_held())
 
 
 def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -445,6 +592,8 @@ def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         idx.append(i if lam[i].imag > 0 else cand[0])
         wts.append(2.0)
     return np.array(idx, dtype=np.int64), np.array(wts)
+
+
 
 
 # ---------------------------------------------------------------------------------------
@@ -482,121 +631,369 @@ def _state_at(lam, vec, harm, const, omega, t0, w, t, half, half_w, out):
             out[i] += (vec[i, k] * ek).real
 
 
+@nb.njit(cache=True, inline="always")
+def _modal_sum(row, half, half_w, w, d):
+    """d = the exponential-sum coefficients of row · (flight with coefficients w)."""
+    for k in range(half.shape[0]):
+        d[k] = half_w[k] * row[half[k]] * w[half[k]]
+
+
 @nb.njit(cache=True)
-def _reduce(s, keep, n, r):
-    m = keep.shape[0]
-    for i in range(m):
-        r[i] = s[keep[i]]
-        r[m + i] = s[n + keep[i]]
+def _reduce(by_coordinate, keep, basis, s, n, r):
+    """Reduced state r = (q, q') of the full state s on the held stops (a held record's
+    ``by_coordinate``, ``keep``, ``basis``)."""
+    m = r.shape[0] // 2
+    if by_coordinate == 1:
+        for i in range(m):
+            r[i] = s[keep[i]]
+            r[m + i] = s[n + keep[i]]
+    else:
+        t = basis
+        for i in range(m):
+            a = 0.0
+            b = 0.0
+            for q in range(n):
+                a += t[q, i] * s[q]
+                b += t[q, i] * s[n + q]
+            r[i] = a
+            r[m + i] = b
+
+
+@nb.njit(cache=True)
+def _expand(by_coordinate, keep, basis, offset, r, n, s):
+    """Full state s of the reduced state r (held gaps exactly on their stops)."""
+    m = r.shape[0] // 2
+    off = offset
+    if by_coordinate == 1:
+        for q in range(n):
+            s[q] = off[q]
+            s[n + q] = 0.0
+        for i in range(m):
+            s[keep[i]] = r[i]
+            s[n + keep[i]] = r[m + i]
+    else:
+        t = basis
+        for q in range(n):
+            a = off[q]
+            b = 0.0
+            for i in range(m):
+                a += t[q, i] * r[i]
+                b += t[q, i] * r[m + i]
+            s[q] = a
+            s[n + q] = b
 
 
 @nb.njit(cache=True, inline="always")
-def _onto_stop(src, dst, n, j, u, stop_val):
-    """dst = src placed on the stop at rest relative to it: the residual stop-coordinate
-    velocity is removed along the impact direction u (a plastic, momentum-consistent impact)."""
-    vj = src[n + j]
-    for i in range(2 * n):
-        dst[i] = src[i]
-    for i in range(n):
-        dst[n + i] -= vj * u[i]
-    dst[j] = stop_val
-    dst[n + j] = 0.0
+def _gap(coord, c, i, z, n, off):
+    """c_i · z (z = s[off:off+n]); exact for a coordinate stop (``coord`` = the
+    constraints' coordinates, ``c`` their normals)."""
+    j = coord[i]
+    if j >= 0:
+        return z[off + j]
+    acc = 0.0
+    for q in range(n):
+        acc += c[i, q] * z[off + q]
+    return acc
+
+
+@nb.njit(cache=True)
+def _snap(coord, c, u, i, s, n, value):
+    """Put gap i exactly on ``value`` (along U_i; a coordinate stop is set directly)."""
+    j = coord[i]
+    if j >= 0:
+        s[j] = value
+        return
+    dz = value - _gap(coord, c, i, s, n, 0)
+    for q in range(n):
+        s[q] += dz * u[i, q]
+
+
+@nb.njit(cache=True)
+def _onto_stops(coord, c, u, idx, nidx, values, src, dst, n):
+    """dst = src placed on the stops ``idx[:nidx]`` at rest relative to them: the residual
+    gap velocities are removed along the impact directions U (a plastic impact, momentum-
+    consistent for the default U)."""
+    for q in range(2 * n):
+        dst[q] = src[q]
+    if nidx == 1:
+        i = idx[0]
+        vj = _gap(coord, c, i, src, n, n)
+        for q in range(n):
+            dst[n + q] -= vj * u[i, q]
+        j = coord[i]
+        if j >= 0:
+            dst[j] = values[0]
+            dst[n + j] = 0.0
+        else:
+            _snap(coord, c, u, i, dst, n, values[0])
+        return
+    # Several at once: (C U) α = C z' removes every gap velocity together.
+    w = np.empty((nidx, nidx))
+    rv = np.empty(nidx)
+    rz = np.empty(nidx)
+    for a in range(nidx):
+        ia = idx[a]
+        rv[a] = _gap(coord, c, ia, src, n, n)
+        rz[a] = _gap(coord, c, ia, src, n, 0) - values[a]
+        for b in range(nidx):
+            acc = 0.0
+            for q in range(n):
+                acc += c[ia, q] * u[idx[b], q]
+            w[a, b] = acc
+    av = np.linalg.solve(w, rv)
+    az = np.linalg.solve(w, rz)
+    for b in range(nidx):
+        for q in range(n):
+            dst[n + q] -= av[b] * u[idx[b], q]
+            dst[q] -= az[b] * u[idx[b], q]
+    for a in range(nidx):
+        j = coord[idx[a]]
+        if j >= 0:
+            dst[j] = values[a]
+            dst[n + j] = 0.0
+
+
+@nb.njit(cache=True)
+def _lcp(w, q, p, tol):
+    """p ≥ 0 with y = q + W p ≥ 0 and p·y = 0 (Murty's least-index principal pivoting).
+
+    W is a P-matrix (C U with U the impact directions: a positive diagonal times an SPD
+    matrix for the momentum-consistent law), so the solution is unique and the pivoting
+    ends; ``tol`` absorbs round-off in the sign tests. Returns False if it did not end in
+    2^k pivots (never expected)."""
+    k = q.shape[0]
+    inb = np.zeros(k, np.bool_)
+    for _it in range(1 << min(k, 20)):
+        nb_ = 0
+        for i in range(k):
+            if inb[i]:
+                nb_ += 1
+        for i in range(k):
+            p[i] = 0.0
+        if nb_ > 0:
+            idx = np.empty(nb_, np.int64)
+            c = 0
+            for i in range(k):
+                if inb[i]:
+                    idx[c] = i
+                    c += 1
+            wb = np.empty((nb_, nb_))
+            qb = np.empty(nb_)
+            for a in range(nb_):
+                qb[a] = -q[idx[a]]
+                for b in range(nb_):
+                    wb[a, b] = w[idx[a], idx[b]]
+            pb = np.linalg.solve(wb, qb)
+            for a in range(nb_):
+                p[idx[a]] = pb[a]
+        flip = -1
+        for i in range(k):
+            if inb[i]:
+                if p[i] < -tol:
+                    flip = i
+                    break
+            else:
+                y = q[i]
+                for b in range(k):
+                    y += w[i, b] * p[b]
+                if y < -tol:
+                    flip = i
+                    break
+        if flip < 0:
+            for i in range(k):
+                if p[i] < 0.0:
+                    p[i] = 0.0
+            return True
+        inb[flip] = not inb[flip]
+    return False
+
+
+@nb.njit(cache=True)
+def _impact_set(coord, c, u, idx, sides, rest, nidx, s, n, p):
+    """Resolve a simultaneous impact on the constraints ``idx[:nidx]`` (held ones take part
+    with e = 0) by the Newton-type LCP; s's velocities are updated in place, p gets the
+    impulses (≥ 0, along the admissible direction of each).
+
+    With v = −side·(c·z') (positive = separating), z'⁺ = z'⁻ + Σ_b (−side_b U_b) p_b, so
+    v⁺ = v⁻ + W p with W_ab = side_a side_b c_a·U_b; the law is
+    v⁺ + E v⁻ ≥ 0 ⊥ p ≥ 0 (Moreau's impact law with Newton restitution)."""
+    w = np.empty((nidx, nidx))
+    q = np.empty(nidx)
+    for a in range(nidx):
+        ia = idx[a]
+        v = -sides[a] * _gap(coord, c, ia, s, n, n)
+        q[a] = (1.0 + rest[a]) * v
+        for b in range(nidx):
+            acc = 0.0
+            for qq in range(n):
+                acc += c[ia, qq] * u[idx[b], qq]
+            w[a, b] = sides[a] * sides[b] * acc
+    scale = 1e-14
+    for a in range(nidx):
+        scale = max(scale, abs(q[a]) * 1e-13)
+    ok = _lcp(w, q, p, scale)
+    for b in range(nidx):
+        for qq in range(n):
+            s[n + qq] -= sides[b] * p[b] * u[idx[b], qq]
+    return ok
 
 
 @nb.njit(cache=True, inline="always")
-def _log_segment(seg_t, seg_mode, seg_s, n_seg, t, mode, s):
+def _log_segment(seg_t, seg_h, seg_s, n_seg, t, held, s):
     """Record the start of a new piece of motion; returns the new segment count."""
     seg_t[n_seg] = t
-    seg_mode[n_seg] = mode
+    seg_h[n_seg] = held
     seg_s[n_seg, :] = s
     return n_seg + 1
 
 
 @nb.njit(cache=True)
-def _expand(r, keep, n, j, value, s):
-    m = keep.shape[0]
-    for i in range(m):
-        s[keep[i]] = r[i]
-        s[n + keep[i]] = r[m + i]
-    s[j] = value
-    s[n + j] = 0.0
-
-
-@nb.njit(cache=True)
-def _held_force(row, fh, fc, omega, t, r):
-    """F_c at time t for the reduced state r (Appendix, Eq. 17)."""
-    acc = (fh * np.exp(1j * omega * t)).real + fc
+def _force_now(fh, fc, row, a, omega, t, r):
+    """λ_a at time t for the reduced state r (Appendix, Eq. 17; a held record's
+    ``force_harmonic``, ``force_constant``, ``force_row``)."""
+    acc = (fh[a] * np.exp(1j * omega * t)).real + fc[a]
     for i in range(r.shape[0]):
-        acc += row[i] * r[i]
+        acc += row[a, i] * r[i]
     return acc
 
 
 @nb.njit(cache=True)
-def _run_kernel(model, limits, s, clock, impacts, segments):
+def _search_order(coord, c, lo, hi, s, n, est, order):
+    """Constraints in the order of a straight-line estimate of when each reaches a stop.
+
+    The search of each constraint ends at the earliest crossing found so far, so searching
+    the likely first one first makes the others' searches short (the result does not depend
+    on the order: every constraint is searched up to the first event)."""
+    k = lo.shape[0]
+    for i in range(k):
+        g = _gap(coord, c, i, s, n, 0)
+        v = _gap(coord, c, i, s, n, n)
+        if v > 0.0:
+            est[i] = (hi[i] - g) / v
+        elif v < 0.0:
+            est[i] = (lo[i] - g) / v
+        else:
+            est[i] = np.inf
+        if est[i] <= 0.0:
+            est[i] = np.inf  # on the stop and leaving it: the other side is far
+    for i in range(k):
+        order[i] = i
+    for i in range(1, k):
+        x = order[i]
+        j = i - 1
+        while j >= 0 and est[order[j]] > est[x]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = x
+
+
+@nb.njit(cache=True)
+def _key(modes, k):
+    mask = 0
+    up = 0
+    for i in range(k):
+        if modes[i] != 0:
+            mask |= 1 << i
+            if modes[i] == 1:
+                up |= 1 << i
+    return (np.int64(mask), np.int64(up))
+
+
+@nb.njit(cache=True)
+def _lookup(index, modes, k, need):
+    """Position of the held record for ``modes`` (−1: free), or −2 with ``need`` set to its
+    key when it has not been built yet (the kernel then returns to have it built)."""
+    key = _key(modes, k)
+    if key[0] == 0:
+        return -1
+    if key in index:
+        return index[key]
+    need[0] = key[0]
+    need[1] = key[1]
+    return -2
+
+
+# Constraints whose crossings fall within this time of the first one (local τ) impact
+# together (a simultaneous impact); the crossing search polishes each to ≤ 1e-12.
+SIMULTANEOUS_TOL = 1e-11
+
+_R_NEED = 5
+
+
+@nb.njit(cache=True)
+def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impacts, segments):
     """Advance the hybrid motion; returns (n_impacts, n_segments, steps, reason).
 
-    ``model`` is a :class:`ModelRecord`, ``limits`` a :class:`Limits`; the impacts and the
-    segment starts are written into ``impacts`` (:class:`ImpactLog`) and ``segments``
-    (:class:`SegmentLog`) — each passed as ``_plain(record)``. ``s`` (full state) and
-    ``clock`` = [t_local, mode, depart, t_offset] are updated in place so a later call
-    continues exactly where this one stopped. mode: 0 free, ±1 held at upper/lower; depart:
-    ±1 when a free flight starts exactly at that stop.
+    ``model`` is a :class:`ModelRecord` (as ``_plain(record)``), ``held`` the typed List of
+    :class:`HeldRecord` with ``index`` (key → position), ``limits`` a :class:`Limits`; the
+    impacts and segment starts are written into ``impacts`` (:class:`ImpactLog`) and
+    ``segments`` (:class:`SegmentLog`). ``s`` (full state), ``clock`` = [t_local, t_offset],
+    ``modes`` (per constraint 0 free, ±1 held at upper/lower) and ``departs`` (±1 when a
+    free flight starts exactly at that stop) are updated in place so a later call continues
+    exactly where this one stopped. A held motion that has not been built yet ends the call
+    with reason ``_R_NEED`` and its key in ``need``, before anything of the event that needs
+    it is changed: the caller builds it and calls again, and the event is found anew.
 
     The dynamics run on a local time t_local = τ − t_offset, with t_offset a multiple of
     64 forcing periods (the forcing is periodic, so nothing changes but the precision):
     near τ ~ 10⁶ an absolute time carries only ~1e-10 of resolution, and snapping the
     stop coordinate at such a time would leak energy systematically.
     """
-    # The records, read once into the names of the formulas: the loop below runs on local
-    # arrays and the helpers take arrays (a record field read inside a loop, or a record
-    # unpacked by a helper per event, costs numba a reference-count round trip per array).
+    # The records, read once into the names of the formulas (a record field read inside a
+    # loop, or a record unpacked by a helper per event, costs numba a reference-count round
+    # trip per array).
     model = _model_view(model)
     limits = Limits(*limits)
     impacts = ImpactLog(*impacts)
     segments = SegmentLog(*segments)
-    fl, stops, hu, hl = model.flight, model.stops, model.held_upper, model.held_lower
+    fl, cons = model.flight, model.constraints
     lam, vec, vinv, harm, const = fl.lam, fl.vec, fl.vec_inv, fl.harmonic, fl.constant
     omega, half, half_w = fl.omega, fl.half, fl.half_weight
-    j, lo, hi, e, u = stops.index, stops.lower, stops.upper, stops.restitution, stops.direction
-    # Both stops share the reduced dynamics and F_c's row; the constant parts are their own.
-    flr = hu.flight
-    lam_r, v_r, vi_r, s_r = flr.lam, flr.vec, flr.vec_inv, flr.harmonic
-    half_r, half_rw = flr.half, flr.half_weight
-    sc_up, sc_lo = hu.flight.constant, hl.flight.constant
-    keep, row, fh, row_v, p_f = hu.keep, hu.force_row, hu.force_harmonic, hu.modal_row, \
-        hu.modal_harmonic
-    fc_up, fc_lo, c_up, c_lo = hu.force_constant, hl.force_constant, hu.modal_constant, \
-        hl.modal_constant
+    lo_, hi_, e_, u_ = cons.lower, cons.upper, cons.restitution, cons.direction
+    coord, nrm = cons.coordinate, cons.normal
+    g_mod, g_harm, g_const = cons.gap_modal, cons.gap_harmonic, cons.gap_constant
     stick_velocity, t_end = limits.stick_velocity, limits.t_end
     max_impacts, max_steps = limits.max_impacts, limits.max_steps
-    imp_t, imp_stop, imp_z = impacts.time, impacts.stop, impacts.position
+    imp_t, imp_stop, imp_con, imp_z = impacts.time, impacts.stop, impacts.constraint, \
+        impacts.position
     imp_vb, imp_va = impacts.velocity_before, impacts.velocity_after
-    seg_t, seg_mode, seg_s = segments.time, segments.mode, segments.state
-    n = u.shape[0]
+    seg_t, seg_h, seg_s = segments.time, segments.held, segments.state
+    n = s.shape[0] // 2
     n2 = 2 * n
-    m2 = lam_r.shape[0]
+    k = lo_.shape[0]
     window = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t_shift = _WINDOW_PERIODS * 2.0 * np.pi / omega
     t = clock[0]
-    mode = int(clock[1])
-    depart = int(clock[2])
-    toff = clock[3]
+    toff = clock[1]
     t_end = t_end - toff
     w = np.empty(n2, np.complex128)
     nh = half.shape[0]
-    nhr = half_r.shape[0]
-    d = np.empty(nh, np.complex128)
+    d = np.empty(max(nh, n2), np.complex128)
+    d_free = np.empty(nh, np.complex128)
     lam_h = np.empty(nh, np.complex128)
-    for k in range(nh):
-        lam_h[k] = lam[half[k]]
-    wr = np.empty(m2, np.complex128)
-    dr = np.empty(nhr, np.complex128)
-    lam_rh = np.empty(nhr, np.complex128)
-    for k in range(nhr):
-        lam_rh[k] = lam_r[half_r[k]]
-    r = np.empty(m2)
-    r2 = np.empty(m2)
+    for q in range(nh):
+        lam_h[q] = lam[half[q]]
+    wr = np.empty(n2, np.complex128)
+    lam_rh = np.empty(n2, np.complex128)
+    r = np.empty(n2)
+    r2 = np.empty(n2)
     s2 = np.empty(n2)
+    s3 = np.empty(n2)
+    s4 = np.empty(n2)
+    # per-event scratch (at most k constraints take part in one event)
+    ev_i = np.empty(k + 1, np.int64)
+    ev_code = np.empty(k + 1, np.int64)
+    ev_t = np.empty(k + 1)
+    part = np.empty(k + 1, np.int64)
+    part_side = np.empty(k + 1, np.int64)
+    part_e = np.empty(k + 1)
+    part_sd = np.empty(k + 1, np.int64)
+    imp = np.empty(k + 1, np.int64)
+    vals = np.empty(k + 1)
+    pimp = np.empty(k + 1)
+    new_modes = np.empty(k, np.int8)
+    est = np.empty(k)
+    order = np.arange(k)
     n_imp = 0
     n_seg = 0
     steps = 0
@@ -605,11 +1002,14 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
     cap_imp = imp_t.shape[0]
     cap_seg = seg_t.shape[0]
     reason = _R_TEND
+    cur = _lookup(index, modes, k, need)
+    if cur == -2:
+        return 0, 0, 0, _R_NEED
     while True:
         if n_imp >= max_impacts:
             reason = _R_IMPACTS
             break
-        if n_imp >= cap_imp or n_seg + 2 > cap_seg:
+        if n_imp + k > cap_imp or n_seg + 2 > cap_seg:
             reason = _R_BUFFER
             break
         if steps >= max_steps:
@@ -626,182 +1026,491 @@ def _run_kernel(model, limits, s, clock, impacts, segments):
             toff += t_shift
             t_end -= t_shift
             t_last -= t_shift
-        if mode == 0:
-            # ---- free flight ----------------------------------------------------------
+        t_win = min(t_end, t + window)
+        if cur == -1:
+            # ---- free flight: the first gap to reach a stop ----------------------------
             _coeffs(vinv, harm, const, omega, t, s, half, w)
-            for k in range(nh):
-                d[k] = half_w[k] * vec[j, half[k]] * w[half[k]]
             # A finite search window keeps the growth allowance of the derivative bound
             # (for round-off-positive Re λ) finite; reaching it just restarts the flight.
-            t_win = min(t_end, t + window)
-            tc, code, st = first_crossing_kernel(
-                d, lam_h, harm[j], omega, const[j], t, t_win, lo, hi, depart, MAX_STEPS
-            )
-            steps += st + 1
-            if code == EXIT_STICK:
+            n_ev = 0
+            best = t_win
+            lim = t_win
+            if k > 1:
+                _search_order(coord, nrm, lo_, hi_, s, n, est, order)
+            for oi in range(k):
+                i = order[oi]
+                for q in range(nh):
+                    d_free[q] = half_w[q] * g_mod[i, half[q]] * w[half[q]]
+                tc, code, st = first_crossing_kernel(
+                    d_free, lam_h, g_harm[i], omega, g_const[i], t, lim, lo_[i], hi_[i],
+                    departs[i], MAX_STEPS
+                )
+                steps += st + 1
+                if code == EXIT_NONE:
+                    continue
+                tc = t if code == EXIT_STICK else max(tc, t)
+                if code == EXIT_STEPS:
+                    # the step budget of a search ran out (never expected): restart there
+                    if tc < best:
+                        best = tc
+                        lim = min(t_win, best)
+                    continue
+                ev_i[n_ev] = i
+                ev_code[n_ev] = code
+                ev_t[n_ev] = tc
+                n_ev += 1
+                if tc < best:
+                    best = tc
+                    lim = min(t_win, best + SIMULTANEOUS_TOL)
+            n_now = 0
+            for a in range(n_ev):
+                if ev_t[a] <= best + SIMULTANEOUS_TOL:
+                    n_now += 1
+            if n_now == 0:
+                _state_at(lam, vec, harm, const, omega, t, w, best, half, half_w, s)
+                t = best
+                for i in range(k):
+                    departs[i] = 0
+                if t >= t_end:
+                    reason = _R_TEND
+                    break
+                continue
+            # the events at the first instant
+            n_stick = 0
+            n_hit = 0
+            for a in range(n_ev):
+                if ev_t[a] > best + SIMULTANEOUS_TOL:
+                    continue
+                c_ = ev_code[a]
+                if c_ == EXIT_STICK:
+                    part[n_stick] = ev_i[a]
+                    n_stick += 1
+                else:
+                    imp[n_hit] = ev_i[a]
+                    part_side[n_hit] = 1 if c_ == EXIT_UPPER else -1
+                    n_hit += 1
+            if n_stick > 0:
                 # At a stop, at rest relative to it, and pushed onto it: hold.
-                _onto_stop(s, s, n, j, u, hi if depart == 1 else lo)
-                mode = depart
-                depart = 0
+                for i in range(k):
+                    new_modes[i] = modes[i]
+                for a in range(n_stick):
+                    new_modes[part[a]] = departs[part[a]]
+                nxt = _lookup(index, new_modes, k, need)
+                if nxt == -2:
+                    reason = _R_NEED
+                    break
+                for a in range(n_stick):
+                    i = part[a]
+                    vals[a] = hi_[i] if departs[i] == 1 else lo_[i]
+                _onto_stops(coord, nrm, u_, part, n_stick, vals, s, s2, n)
+                s[:] = s2
+                for a in range(n_stick):
+                    departs[part[a]] = 0
+                for i in range(k):
+                    modes[i] = new_modes[i]
+                cur = nxt
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(seg_t, seg_h, seg_s, n_seg, t + toff, cur, s)
                 continue
-            tc = max(tc, t)
+            tc = best
             _state_at(lam, vec, harm, const, omega, t, w, tc, half, half_w, s2)
-            if code == EXIT_NONE and tc >= t_end:
-                s[:] = s2
+            # A hop: back at the stop it left while still moving away from it (height
+            # v²/2|a| below the round-off floor of the gap, so the search cannot resolve it;
+            # with large modal amplitudes this happens at rebound speeds above
+            # ``stick_velocity``). The rest of the chatter sequence is unresolvable too:
+            # end it by holding, as for small rebounds. (Recording a zero-impulse "impact"
+            # here and departing again repeats forever.)
+            n_hop = 0
+            for a in range(n_hit):
+                i = imp[a]
+                sd = part_side[a]
+                if sd == departs[i] and sd * _gap(coord, nrm, i, s2, n, n) < 0.0:
+                    part[n_hop] = i
+                    part_sd[n_hop] = sd
+                    vals[n_hop] = hi_[i] if sd == 1 else lo_[i]
+                    n_hop += 1
+            if n_hop > 0:
+                for i in range(k):
+                    new_modes[i] = modes[i]
+                for a in range(n_hop):
+                    new_modes[part[a]] = part_sd[a]
+                nxt = _lookup(index, new_modes, k, need)
+                if nxt == -2:
+                    reason = _R_NEED
+                    break
+                _onto_stops(coord, nrm, u_, part, n_hop, vals, s2, s, n)
+                if tc > t:
+                    for i in range(k):
+                        departs[i] = 0
                 t = tc
-                reason = _R_TEND
-                break
-            if code == EXIT_STEPS or code == EXIT_NONE:
-                s[:] = s2
-                t = tc
-                depart = 0
-                continue
-            side = 1 if code == EXIT_UPPER else -1
-            stop_val = hi if side == 1 else lo
-            vj = s2[n + j]
-            if side == depart and side * vj < 0.0:
-                # Back at the stop it left while still moving away from it: the hop (height
-                # v²/2|a|) is below the round-off floor of the gap, so the search cannot
-                # resolve it (with large modal amplitudes this happens at rebound speeds
-                # above ``stick_velocity``). The rest of the chatter sequence is
-                # unresolvable too: end it by holding, as for small rebounds. (Recording a
-                # zero-impulse "impact" here and departing again repeats forever.)
-                _onto_stop(s2, s, n, j, u, stop_val)
-                t = tc
-                mode = side
-                depart = 0
+                for a in range(n_hop):
+                    departs[part[a]] = 0
+                for i in range(k):
+                    modes[i] = new_modes[i]
+                cur = nxt
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
+                n_seg = _log_segment(seg_t, seg_h, seg_s, n_seg, t + toff, cur, s)
                 continue
-            imp_t[n_imp] = tc + toff
-            imp_stop[n_imp] = side
-            s2[j] = stop_val
-            for i in range(n):
-                imp_z[n_imp, i] = s2[i]
-                imp_vb[n_imp, i] = s2[n + i]
-            # Only an approaching velocity gives an impulse (a graze found with the
-            # velocity already reversed by round-off is a zero-velocity contact).
-            vin = max(vj, 0.0) if side == 1 else min(vj, 0.0)
-            for i in range(n):
-                s2[n + i] -= (1.0 + e) * vin * u[i]
-            for i in range(n):
-                imp_va[n_imp, i] = s2[n + i]
-            n_imp += 1
+            for a in range(n_hit):
+                i = imp[a]
+                _snap(coord, nrm, u_, i, s2, n, hi_[i] if part_side[a] == 1 else lo_[i])
+            for q in range(n2):
+                s3[q] = s2[q]
+            if n_hit == 1:
+                i = imp[0]
+                side = part_side[0]
+                vj = _gap(coord, nrm, i, s2, n, n)
+                # Only an approaching velocity gives an impulse (a graze found with the
+                # velocity already reversed by round-off is a zero-velocity contact).
+                vin = max(vj, 0.0) if side == 1 else min(vj, 0.0)
+                ei = e_[i]
+                for q in range(n):
+                    s2[n + q] -= (1.0 + ei) * vin * u_[i, q]
+            else:
+                for a in range(n_hit):
+                    part_e[a] = e_[imp[a]]
+                _impact_set(coord, nrm, u_, imp, part_side, part_e, n_hit, s2, n, pimp)
+            # End of a chatter sequence? Hold the constraints whose rebound is tiny if their
+            # stop force (with the others held) pushes them onto the stop.
+            n_slow = 0
+            for a in range(n_hit):
+                i = imp[a]
+                if abs(_gap(coord, nrm, i, s2, n, n)) <= stick_velocity:
+                    part[n_slow] = i
+                    part_sd[n_slow] = part_side[a]
+                    vals[n_slow] = hi_[i] if part_side[a] == 1 else lo_[i]
+                    n_slow += 1
+            hold = -1
+            if n_slow > 0:
+                for i in range(k):
+                    new_modes[i] = modes[i]
+                for a in range(n_slow):
+                    new_modes[part[a]] = part_sd[a]
+                nxt = _lookup(index, new_modes, k, need)
+                if nxt == -2:
+                    reason = _R_NEED
+                    break
+                h = held[nxt]
+                _onto_stops(coord, nrm, u_, part, n_slow, vals, s2, s4, n)
+                mr = h.flight.lam.shape[0]
+                _reduce(h.by_coordinate, h.keep, h.basis, s4, n, r[:mr])
+                ok = True
+                for a in range(h.active.shape[0]):
+                    if h.sides[a] * _force_now(h.force_harmonic, h.force_constant, h.force_row,
+                                               a, omega, tc, r[:mr]) > 0.0:
+                        ok = False
+                if ok:
+                    hold = nxt
+            for a in range(n_hit):
+                imp_t[n_imp] = tc + toff
+                imp_stop[n_imp] = part_side[a]
+                imp_con[n_imp] = imp[a]
+                for q in range(n):
+                    imp_z[n_imp, q] = s3[q]
+                    imp_vb[n_imp, q] = s3[n + q]
+                    imp_va[n_imp, q] = s2[n + q]
+                n_imp += 1
             stall = stall + 1 if tc == t_last else 0
             t_last = tc
+            if tc > t:
+                for i in range(k):
+                    departs[i] = 0
             t = tc
-            s[:] = s2
-            depart = side
-            vj_after = s[n + j]
-            if abs(vj_after) <= stick_velocity:
-                # End of a chatter sequence? Hold if F_c pushes the absorber onto the stop.
-                _onto_stop(s, s2, n, j, u, s[j])
-                _reduce(s2, keep, n, r)
-                fc = _held_force(row, fh, fc_up if side == 1 else fc_lo, omega, t, r)
-                if side * fc <= 0.0:
-                    s[:] = s2
-                    mode = side
-                    depart = 0
-            n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, mode, s)
-        else:
-            # ---- held at a stop: follow F_c until it reaches 0 ------------------------
-            side = mode
-            stop_val = hi if side == 1 else lo
-            sc = sc_up if side == 1 else sc_lo
-            cf = c_up if side == 1 else c_lo
-            _reduce(s, keep, n, r)
-            if m2 > 0:
-                _coeffs(vi_r, s_r, sc, omega, t, r, half_r, wr)
-            for k in range(nhr):
-                dr[k] = half_rw[k] * row_v[half_r[k]] * wr[half_r[k]]
-            fnow = (p_f * np.exp(1j * omega * t)).real + cf
-            mag = abs(p_f) + abs(cf)
-            for k in range(nhr):
-                fnow += dr[k].real
-                mag += abs(dr[k])
-            tol_f = 1e-12 * (1.0 + mag)
-            release = False
-            tc = t
-            if side * fnow > tol_f:
-                release = True
+            for a in range(n_hit):
+                departs[imp[a]] = part_side[a]
+            if hold >= 0:
+                s[:] = s4
+                for i in range(k):
+                    modes[i] = new_modes[i]
+                for a in range(n_slow):
+                    departs[part[a]] = 0
+                cur = hold
             else:
-                dep = side if abs(fnow) <= tol_f else 0
-                # F_c's zero level; moved just past the round-off band when hold ⇄ release
-                # has already cycled at this instant (an exact tangency of F_c: it touches
-                # zero and turns back into the holding region, and the free flight then
-                # sticks again at once). The hold is then advanced through the tangency to
-                # the next genuine sign change instead of cycling.
-                lev = 0.0
-                if stall >= 2 and t == t_last:
-                    lev = 2.0 * tol_f * side
-                    dep = 0
-                t_win = min(t_end, t + window)
-                if side == 1:
-                    tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, -np.inf, lev, dep, MAX_STEPS
-                    )
-                else:
-                    tc, code, st = first_crossing_kernel(
-                        dr, lam_rh, p_f, omega, cf, t, t_win, lev, np.inf, dep, MAX_STEPS
-                    )
-                steps += st + 1
-                tc = max(tc, t)
-                if code == EXIT_STICK:
-                    # Cannot move into the holding region: F_c is about to change sign.
-                    release = True
-                    tc = t
-                elif code == EXIT_UPPER or code == EXIT_LOWER:
-                    release = True
+                s[:] = s2
+            n_seg = _log_segment(seg_t, seg_h, seg_s, n_seg, t + toff, cur, s)
+        else:
+            # ---- some constraints held: follow their stop forces until one reaches 0, and
+            # the free gaps until one reaches a stop ------------------------------------
+            h = held[cur]
+            flr = h.flight
+            lam_r, v_r, vi_r, s_r, sc = flr.lam, flr.vec, flr.vec_inv, flr.harmonic, \
+                flr.constant
+            half_r, half_rw = flr.half, flr.half_weight
+            h_active, h_sides, h_keep, h_bycoord = h.active, h.sides, h.keep, h.by_coordinate
+            h_basis, h_offset = h.basis, h.offset
+            h_mrow, h_mharm, h_mconst = h.modal_row, h.modal_harmonic, h.modal_constant
+            h_gmod, h_gharm, h_gconst = h.gap_modal, h.gap_harmonic, h.gap_constant
+            m2 = lam_r.shape[0]
+            nhr = half_r.shape[0]
+            for q in range(nhr):
+                lam_rh[q] = lam_r[half_r[q]]
+            na = h_active.shape[0]
+            _reduce(h_bycoord, h_keep, h_basis, s, n, r[:m2])
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, half_r, half_rw, r2)
-            _expand(r2, keep, n, j, stop_val, s)
-            t = tc
-            if release:
-                mode = 0
-                depart = side
+                _coeffs(vi_r, s_r, sc, omega, t, r[:m2], half_r, wr)
+            n_ev = 0
+            best = t_win
+            lim = t_win
+            for a in range(na):
+                side = h_sides[a]
+                _modal_sum(h_mrow[a], half_r, half_rw, wr, d)
+                pf = h_mharm[a]
+                cf = h_mconst[a]
+                fnow = (pf * np.exp(1j * omega * t)).real + cf
+                mag = abs(pf) + abs(cf)
+                for q in range(nhr):
+                    fnow += d[q].real
+                    mag += abs(d[q])
+                tol_f = 1e-12 * (1.0 + mag)
+                if side * fnow > tol_f:
+                    tc = t
+                    code = EXIT_STICK
+                else:
+                    dep = side if abs(fnow) <= tol_f else 0
+                    # λ's zero level; moved just past the round-off band when hold ⇄
+                    # release has already cycled at this instant (an exact tangency of λ:
+                    # it touches zero and turns back into the holding region, and the free
+                    # flight then sticks again at once). The hold is then advanced through
+                    # the tangency to the next genuine sign change instead of cycling.
+                    lev = 0.0
+                    if stall >= 2 and t == t_last:
+                        lev = 2.0 * tol_f * side
+                        dep = 0
+                    if side == 1:
+                        tc, code, st = first_crossing_kernel(
+                            d[:nhr], lam_rh[:nhr], pf, omega, cf, t, lim, -np.inf, lev, dep,
+                            MAX_STEPS
+                        )
+                    else:
+                        tc, code, st = first_crossing_kernel(
+                            d[:nhr], lam_rh[:nhr], pf, omega, cf, t, lim, lev, np.inf, dep,
+                            MAX_STEPS
+                        )
+                    steps += st + 1
+                    if code == EXIT_NONE:
+                        continue
+                    if code == EXIT_STEPS:
+                        if tc < best:
+                            best = max(tc, t)
+                            lim = min(t_win, best)
+                        continue
+                    # Cannot move into the holding region (EXIT_STICK): λ is about to
+                    # change sign — a release now.
+                    tc = t if code == EXIT_STICK else max(tc, t)
+                ev_i[n_ev] = -1 - a  # a release of held slot a
+                ev_code[n_ev] = 0
+                ev_t[n_ev] = tc
+                n_ev += 1
+                if tc < best:
+                    best = tc
+                    lim = min(t_win, best + SIMULTANEOUS_TOL)
+            if k > 1:
+                _search_order(coord, nrm, lo_, hi_, s, n, est, order)
+            for oi in range(k):
+                i = order[oi]
+                if modes[i] != 0:
+                    continue
+                _modal_sum(h_gmod[i], half_r, half_rw, wr, d)
+                tc, code, st = first_crossing_kernel(
+                    d[:nhr], lam_rh[:nhr], h_gharm[i], omega, h_gconst[i], t,
+                    lim, lo_[i], hi_[i], departs[i], MAX_STEPS
+                )
+                steps += st + 1
+                if code == EXIT_NONE:
+                    continue
+                if code == EXIT_STEPS:
+                    if tc < best:
+                        best = max(tc, t)
+                        lim = min(t_win, best)
+                    continue
+                tc = t if code == EXIT_STICK else max(tc, t)
+                ev_i[n_ev] = i
+                ev_code[n_ev] = code
+                ev_t[n_ev] = tc
+                n_ev += 1
+                if tc < best:
+                    best = tc
+                    lim = min(t_win, best + SIMULTANEOUS_TOL)
+            tc = best
+            if m2 > 0:
+                _state_at(lam_r, v_r, s_r, sc, omega, t, wr, tc, half_r, half_rw, r2[:m2])
+            _expand(h_bycoord, h_keep, h_basis, h_offset, r2[:m2], n, s2)
+            n_now = 0
+            for a in range(n_ev):
+                if ev_t[a] <= best + SIMULTANEOUS_TOL:
+                    n_now += 1
+            if n_now == 0:
+                s[:] = s2
+                t = tc
+                for i in range(k):
+                    departs[i] = 0
+                if t >= t_end:
+                    reason = _R_TEND
+                    break
+                continue
+            # Releases first (the stop lets go), then sticks, then impacts, at this instant.
+            for i in range(k):
+                new_modes[i] = modes[i]
+            n_rel = 0
+            n_stick = 0
+            n_hit = 0
+            for a in range(n_ev):
+                if ev_t[a] > best + SIMULTANEOUS_TOL:
+                    continue
+                if ev_i[a] < 0:
+                    slot = -1 - ev_i[a]
+                    new_modes[h_active[slot]] = 0
+                    part[n_rel] = slot
+                    n_rel += 1
+            if n_rel == 0:
+                for a in range(n_ev):
+                    if ev_t[a] > best + SIMULTANEOUS_TOL or ev_i[a] < 0:
+                        continue
+                    i = ev_i[a]
+                    if ev_code[a] == EXIT_STICK:
+                        new_modes[i] = departs[i]
+                        n_stick += 1
+                    else:
+                        imp[n_hit] = i
+                        part_side[n_hit] = 1 if ev_code[a] == EXIT_UPPER else -1
+                        n_hit += 1
+            if n_rel > 0 or n_stick > 0:
+                nxt = _lookup(index, new_modes, k, need)
+                if nxt == -2:
+                    reason = _R_NEED
+                    break
+                if tc > t:
+                    for i in range(k):
+                        departs[i] = 0
+                t = tc
+                s[:] = s2
+                if n_rel > 0:
+                    for a in range(n_rel):
+                        departs[h_active[part[a]]] = h_sides[part[a]]
+                else:
+                    c_ = 0
+                    for i in range(k):
+                        if new_modes[i] != 0 and modes[i] == 0:
+                            part[c_] = i
+                            vals[c_] = hi_[i] if new_modes[i] == 1 else lo_[i]
+                            departs[i] = 0
+                            c_ += 1
+                    _onto_stops(coord, nrm, u_, part, c_, vals, s2, s, n)
+                for i in range(k):
+                    modes[i] = new_modes[i]
+                cur = nxt
                 stall = stall + 1 if t == t_last else 0
                 t_last = t
-                n_seg = _log_segment(seg_t, seg_mode, seg_s, n_seg, t + toff, 0, s)
-            elif t >= t_end:
-                reason = _R_TEND
+                n_seg = _log_segment(seg_t, seg_h, seg_s, n_seg, t + toff, cur, s)
+                continue
+            # Impacts of free constraints while the others are held: the held ones take
+            # part in the impact with e = 0 and lift off if their impulse vanishes and
+            # their gap then separates.
+            for a in range(n_hit):
+                i = imp[a]
+                _snap(coord, nrm, u_, i, s2, n, hi_[i] if part_side[a] == 1 else lo_[i])
+            for q in range(n2):
+                s3[q] = s2[q]
+            npart = n_hit
+            for a in range(n_hit):
+                part_e[a] = e_[imp[a]]
+            for a in range(na):
+                imp[npart] = h_active[a]
+                part_side[npart] = h_sides[a]
+                part_e[npart] = 0.0
+                npart += 1
+            _impact_set(coord, nrm, u_, imp, part_side, part_e, npart, s2, n, pimp)
+            for a in range(n_hit, npart):
+                i = imp[a]
+                if pimp[a] <= 0.0 and -part_side[a] * _gap(coord, nrm, i, s2, n, n) > 0.0:
+                    new_modes[i] = 0
+            n_slow = 0
+            for a in range(n_hit):
+                i = imp[a]
+                if abs(_gap(coord, nrm, i, s2, n, n)) <= stick_velocity:
+                    new_modes[i] = np.int8(part_side[a])
+                    n_slow += 1
+            nxt = _lookup(index, new_modes, k, need)
+            if nxt == -2:
+                reason = _R_NEED
                 break
+            if n_slow > 0 and nxt >= 0:
+                hh = held[nxt]
+                c_ = 0
+                for i in range(k):
+                    if new_modes[i] != 0:
+                        part[c_] = i
+                        vals[c_] = hi_[i] if new_modes[i] == 1 else lo_[i]
+                        c_ += 1
+                _onto_stops(coord, nrm, u_, part, c_, vals, s2, r2, n)
+                mr = hh.flight.lam.shape[0]
+                _reduce(hh.by_coordinate, hh.keep, hh.basis, r2, n, r[:mr])
+                ok = True
+                for a in range(hh.active.shape[0]):
+                    if hh.sides[a] * _force_now(hh.force_harmonic, hh.force_constant,
+                                                hh.force_row, a, omega, tc, r[:mr]) > 0.0:
+                        ok = False
+                if not ok:
+                    # not pushed on: those rebounds fly (and chatter on)
+                    for a in range(n_hit):
+                        new_modes[imp[a]] = 0
+                    nxt = _lookup(index, new_modes, k, need)
+                    if nxt == -2:
+                        reason = _R_NEED
+                        break
+                else:
+                    s2[:] = r2
+            for a in range(n_hit):
+                i = imp[a]
+                imp_t[n_imp] = tc + toff
+                imp_stop[n_imp] = part_side[a]
+                imp_con[n_imp] = i
+                for q in range(n):
+                    imp_z[n_imp, q] = s3[q]
+                    imp_vb[n_imp, q] = s3[n + q]
+                    imp_va[n_imp, q] = s2[n + q]
+                n_imp += 1
+            stall = stall + 1 if tc == t_last else 0
+            t_last = tc
+            if tc > t:
+                for i in range(k):
+                    departs[i] = 0
+            t = tc
+            s[:] = s2
+            for a in range(npart):
+                i = imp[a]
+                departs[i] = part_side[a] if new_modes[i] == 0 else 0
+            for i in range(k):
+                modes[i] = new_modes[i]
+            cur = nxt
+            n_seg = _log_segment(seg_t, seg_h, seg_s, n_seg, t + toff, cur, s)
     clock[0] = t
-    clock[1] = mode
-    clock[2] = depart
-    clock[3] = toff
+    clock[1] = toff
     return n_imp, n_seg, steps, reason
 
 
 @nb.njit(cache=True)
-def _dense_kernel(model, times, segments, out):
+def _dense_kernel(model, held, times, segments, out):
     """Exact states at sorted ``times`` from the segment log (free or held segments).
 
     ``model`` is a :class:`ModelRecord`, ``segments`` a :class:`SegmentLog` (each passed as
-    ``_plain(record)``); ``out`` has shape (len(times), 2N).
+    ``_plain(record)``), ``held`` the typed List of :class:`HeldRecord`; ``out`` has shape
+    (len(times), 2N).
     """
-    # Read once, as in _run_kernel.
     model = _model_view(model)
     segments = SegmentLog(*segments)
-    seg_t, seg_mode, seg_s = segments.time, segments.mode, segments.state
-    fl, hu, hl = model.flight, model.held_upper, model.held_lower
+    seg_t, seg_h, seg_s = segments.time, segments.held, segments.state
+    fl = model.flight
     lam, vec, vinv, harm, const = fl.lam, fl.vec, fl.vec_inv, fl.harmonic, fl.constant
     omega, half, half_w = fl.omega, fl.half, fl.half_weight
-    j, lo, hi = model.stops.index, model.stops.lower, model.stops.upper
-    flr = hu.flight
-    lam_r, v_r, vi_r, s_r = flr.lam, flr.vec, flr.vec_inv, flr.harmonic
-    half_r, half_rw = flr.half, flr.half_weight
-    sc_up, sc_lo, keep = hu.flight.constant, hl.flight.constant, hu.keep
     n2 = seg_s.shape[1]
     n = n2 // 2
-    m2 = lam_r.shape[0]
     w = np.empty(n2, np.complex128)
-    wr = np.empty(m2, np.complex128)
-    r = np.empty(m2)
-    r2 = np.empty(m2)
+    wr = np.empty(n2, np.complex128)
+    r = np.empty(n2)
+    r2 = np.empty(n2)
     row_s = np.empty(n2)
     cur = -1
     nseg = seg_t.shape[0]
@@ -810,22 +1519,29 @@ def _dense_kernel(model, times, segments, out):
         t = times[i]
         while k + 1 < nseg and seg_t[k + 1] <= t:
             k += 1
+        hk = seg_h[k]
         if k != cur:
             cur = k
             row_s[:] = seg_s[k, :]
-            if seg_mode[k] == 0:
+            if hk < 0:
                 _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w)
-            elif m2 > 0:
-                _reduce(row_s, keep, n, r)
-                _coeffs(vi_r, s_r, sc_up if seg_mode[k] == 1 else sc_lo, omega, seg_t[k], r, half_r,
-                        wr)
-        if seg_mode[k] == 0:
+            else:
+                h = held[hk]
+                m2 = h.flight.lam.shape[0]
+                if m2 > 0:
+                    _reduce(h.by_coordinate, h.keep, h.basis, row_s, n, r[:m2])
+                    _coeffs(h.flight.vec_inv, h.flight.harmonic, h.flight.constant, omega,
+                            seg_t[k], r[:m2], h.flight.half, wr)
+        if hk < 0:
             _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, half, half_w, out[i])
         else:
-            sc = sc_up if seg_mode[k] == 1 else sc_lo
+            h = held[hk]
+            fr = h.flight
+            m2 = fr.lam.shape[0]
             if m2 > 0:
-                _state_at(lam_r, v_r, s_r, sc, omega, seg_t[k], wr, t, half_r, half_rw, r2)
-            _expand(r2, keep, n, j, hi if seg_mode[k] == 1 else lo, out[i])
+                _state_at(fr.lam, fr.vec, fr.harmonic, fr.constant, omega, seg_t[k], wr, t,
+                          fr.half, fr.half_weight, r2[:m2])
+            _expand(h.by_coordinate, h.keep, h.basis, h.offset, r2[:m2], n, out[i])
 
 
 # ---------------------------------------------------------------------------------------
@@ -853,13 +1569,21 @@ class Simulation:
         τ of each impact.
     impact_stop : ndarray of int8, shape (K,)
         +1 upper stop, −1 lower stop.
+    impact_constraint : ndarray of int64, shape (K,)
+        Which constraint (0 for a single-stop system). A simultaneous impact on several
+        constraints is one row per constraint at the same time, all with the velocities
+        before and after the whole impact.
     impact_position : ndarray, shape (K, N)
         z at impact (z_j exactly on the stop).
     impact_velocity_before, impact_velocity_after : ndarray, shape (K, N)
         z' just before and just after each impact.
     segment_time, segment_mode, segment_state : ndarray
-        Start time, mode (0 free, ±1 held) and state of every piece of motion; together with
-        the closed forms they give the exact trajectory (:meth:`trajectory`).
+        Start time, mode and state of every piece of motion; together with the closed forms
+        they give the exact trajectory (:meth:`trajectory`). The mode is 0 free, ±1 held at
+        the upper/lower stop — for several constraints ±1 when exactly one is held (its
+        stop) and 2 when several are (:attr:`segment_modes` says which).
+    segment_held : ndarray of int64
+        The held motion of each segment (−1 free, else its position in the model's cache).
     steps : int
         Crossing-search steps used (work measure).
     dense_time, dense_state : ndarray or None
@@ -876,12 +1600,14 @@ class Simulation:
     status: Status
     impact_time: np.ndarray
     impact_stop: np.ndarray
+    impact_constraint: np.ndarray
     impact_position: np.ndarray
     impact_velocity_before: np.ndarray
     impact_velocity_after: np.ndarray
     segment_time: np.ndarray
     segment_mode: np.ndarray
     segment_state: np.ndarray
+    segment_held: np.ndarray
     steps: int
     dense_time: np.ndarray | None = None
     dense_state: np.ndarray | None = None
@@ -943,8 +1669,21 @@ class Simulation:
         return self.impact_velocity_after[:, self.system.stop]
 
     @property
+    def segment_modes(self) -> np.ndarray:
+        """Per segment and constraint: 0 free, +1 held at the upper stop, −1 at the lower;
+        shape (segments, k)."""
+        k = self.system.n_constraints
+        out = np.zeros((self.segment_held.shape[0], k), dtype=np.int8)
+        for pos in np.unique(self.segment_held[self.segment_held >= 0]):
+            active, sides = self.model._record_sides(int(pos))
+            rows = np.flatnonzero(self.segment_held == pos)
+            out[np.ix_(rows, active)] = sides
+        return out
+
+    @property
     def sticking_intervals(self) -> np.ndarray:
-        """Held intervals as rows (start, end, stop ±1), shape (S, 3)."""
+        """Held intervals as rows (start, end, stop ±1 — 2 when several constraints are
+        held), shape (S, 3)."""
         held = np.flatnonzero(self.segment_mode != 0)
         if held.size == 0:
             return np.zeros((0, 3))
@@ -967,9 +1706,9 @@ class Simulation:
                                  f"finite and within [{self.t0}, {self.t_final}]")
         order = np.argsort(flat, kind="stable")
         out = np.empty((flat.size, 2 * self.system.ndof))
-        segments = SegmentLog(self.segment_time, self.segment_mode, self.segment_state)
-        _dense_kernel(self.model._kernel_model, np.ascontiguousarray(flat[order]),
-                      tuple(segments), out)
+        segments = SegmentLog(self.segment_time, self.segment_held, self.segment_state)
+        _dense_kernel(self.model._kernel_model, self.model._held_list,
+                      np.ascontiguousarray(flat[order]), tuple(segments), out)
         res = np.empty_like(out)
         res[order] = out
         return res.reshape(t.shape + (2 * self.system.ndof,))
@@ -1007,6 +1746,8 @@ class Simulation:
                               "units": "rad"}),
             "impact_stop": ("impact", self.impact_stop.astype(np.int8),
                             {"long_name": "stop hit (+1 upper, -1 lower)", "units": dl}),
+            "impact_constraint": ("impact", self.impact_constraint.astype(np.int16),
+                                  {"long_name": "constraint hit", "units": dl}),
             "position": (("impact", "dof"), self.impact_position,
                          {"long_name": "coordinates z at impact", "units": dl}),
             "velocity_before": (("impact", "dof"), self.impact_velocity_before,
@@ -1042,7 +1783,8 @@ class Simulation:
         # CF units must be UDUNITS strings, so the scale of the dimensionless state goes in
         # a comment (for the blade-absorber model: z = (θ/ψ₀, ψ/ψ₀), τ = ω₀t).
         for name, (_dims, _v, a) in {**vars_, **coords}.items():
-            if a.get("units") == dl and name not in ("impact_stop", "sticking_stop", "dof"):
+            if a.get("units") == dl and name not in ("impact_stop", "sticking_stop", "dof",
+                                                     "impact_constraint"):
                 a["comment"] = ("dimensionless: the model's scaled coordinates and time (blade-"
                                 "absorber model: x = θ/ψ₀, y = ψ/ψ₀, τ = ω₀t)")
         attrs: dict[str, Any] = {
@@ -1057,6 +1799,7 @@ class Simulation:
             "stop_lower": float(sysm.lower),
             "stop_upper": float(sysm.upper),
             "system_restitution": float(sysm.restitution),
+            "n_constraints": int(sysm.n_constraints),
             "search_steps": int(self.steps),
         }
         if self.sigma is not None:
@@ -1120,12 +1863,17 @@ def _check_state(model: HybridModel, state: Any, name: str = "initial_state") ->
         raise ParameterError(name, np.asarray(state).tolist(), f"{n2} values (z, z')")
     if not np.all(np.isfinite(s)):
         raise ParameterError(name, s.tolist(), "finite")
-    zj = s[sysm.stop]
-    tol = 1e-12 * max(1.0, abs(zj))
-    if zj > sysm.upper + tol or zj < sysm.lower - tol:
-        raise ParameterError(f"{name}[{sysm.stop}]", zj,
-                             f"within the stops [{sysm.lower:g}, {sysm.upper:g}]")
-    s[sysm.stop] = min(max(zj, sysm.lower), sysm.upper)
+    for i, c in enumerate(sysm.constraints):
+        g = float(c.normal @ s[:sysm.ndof])
+        tol = 1e-12 * max(1.0, abs(g))
+        if g > c.upper + tol or g < c.lower - tol:
+            field = f"{name}[{c.coordinate}]" if c.coordinate >= 0 else f"{name} (constraint {i})"
+            raise ParameterError(field, g, f"within the stops [{c.lower:g}, {c.upper:g}]")
+        inside = min(max(g, c.lower), c.upper)
+        if c.coordinate >= 0:
+            s[c.coordinate] = inside
+        elif inside != g:
+            s[:sysm.ndof] += (inside - g) * c.direction
     return s
 
 
@@ -1149,14 +1897,23 @@ def _check_time(name: str, value: Any, allow_inf: bool) -> float:
     return v
 
 
-def _initial_mode(model: HybridModel, s: np.ndarray) -> int:
+def _segment_mode(model: HybridModel, held: np.ndarray) -> np.ndarray:
+    """0 free, the side (±1) when one constraint is held, 2 when several are."""
+    out = np.zeros(held.shape[0], dtype=np.int8)
+    for pos in np.unique(held[held >= 0]):
+        _active, sides = model._record_sides(int(pos))
+        out[held == pos] = sides[0] if sides.shape[0] == 1 else 2
+    return out
+
+
+def _initial_departs(model: HybridModel, s: np.ndarray) -> np.ndarray:
+    """+1 / −1 for each constraint whose gap starts exactly on its upper / lower stop."""
     sysm = model.system
-    zj = s[sysm.stop]
-    if zj == sysm.upper:
-        return 1
-    if zj == sysm.lower:
-        return -1
-    return 0
+    out = np.zeros(sysm.n_constraints, dtype=np.int8)
+    for i, c in enumerate(sysm.constraints):
+        g = s[c.coordinate] if c.coordinate >= 0 else float(c.normal @ s[:sysm.ndof])
+        out[i] = 1 if g == c.upper else (-1 if g == c.lower else 0)
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -1248,41 +2005,52 @@ def simulate(
 
     kernel_model = model._kernel_model
     n = sysm.ndof
-    clock = np.array([t0, 0.0, float(_initial_mode(model, s)), 0.0])
+    k = sysm.n_constraints
+    clock = np.array([t0, 0.0])
+    modes = np.zeros(k, dtype=np.int8)
+    departs = _initial_departs(model, s)
+    need = np.zeros(2, dtype=np.int64)
     seg_t = [np.array([t0])]
-    seg_m = [np.array([0], dtype=np.int8)]
+    seg_h = [np.array([-1], dtype=np.int64)]
     seg_s = [s.copy()[None, :]]
-    logs: dict[str, list] = {k: [] for k in ("t", "stop", "z", "vb", "va")}
+    logs: dict[str, list] = {key: [] for key in ("t", "stop", "con", "z", "vb", "va")}
     total_imp = 0
     total_steps = 0
     status = Status.T_END
     while True:
         want = min(chunk, max_impacts - total_imp)
-        cap = max(want, 1)
+        # room for one simultaneous impact on every constraint beyond the chunk
+        cap = max(want, 1) + k
         imp_t = np.empty(cap)
         imp_stop = np.empty(cap, np.int8)
+        imp_con = np.empty(cap, np.int64)
         imp_z = np.empty((cap, n))
         imp_vb = np.empty((cap, n))
         imp_va = np.empty((cap, n))
         cap_seg = 2 * cap + 64
         st_t = np.empty(cap_seg)
-        st_m = np.empty(cap_seg, np.int8)
+        st_h = np.empty(cap_seg, np.int64)
         st_s = np.empty((cap_seg, 2 * n))
         limits = Limits(stick_velocity=stick_velocity, t_end=t_end, max_impacts=want,
                         max_steps=max_steps - total_steps)
         ni, ns, steps, reason = _run_kernel(
-            kernel_model, tuple(limits), s, clock,
-            tuple(ImpactLog(imp_t, imp_stop, imp_z, imp_vb, imp_va)),
-            tuple(SegmentLog(st_t, st_m, st_s)),
+            kernel_model, model._held_list, model._held_index, tuple(limits), s, clock,
+            modes, departs, need,
+            tuple(ImpactLog(imp_t, imp_stop, imp_con, imp_z, imp_vb, imp_va)),
+            tuple(SegmentLog(st_t, st_h, st_s)),
         )
         total_imp += ni
         total_steps += steps
-        arrays_out = (imp_t, imp_stop, imp_z, imp_vb, imp_va)
-        for k, arr in zip(("t", "stop", "z", "vb", "va"), arrays_out, strict=True):
-            logs[k].append(arr[:ni].copy())
+        arrays_out = (imp_t, imp_stop, imp_con, imp_z, imp_vb, imp_va)
+        for key, arr in zip(("t", "stop", "con", "z", "vb", "va"), arrays_out, strict=True):
+            logs[key].append(arr[:ni].copy())
         seg_t.append(st_t[:ns].copy())
-        seg_m.append(st_m[:ns].copy())
+        seg_h.append(st_h[:ns].copy())
         seg_s.append(st_s[:ns].copy())
+        if reason == _R_NEED:
+            # a held motion met for the first time: build it, then go on from the same event
+            model._held_from_key(int(need[0]), int(need[1]))
+            continue
         if reason == _R_TEND:
             status = Status.T_END
             break
@@ -1295,27 +2063,32 @@ def simulate(
         if reason == _R_IMPACTS and total_imp >= max_impacts:
             status = Status.MAX_IMPACTS
             break
-        if progress is not None and progress(total_imp, float(clock[0] + clock[3])):
+        if progress is not None and progress(total_imp, float(clock[0] + clock[1])):
             status = Status.INTERRUPTED
             break
     if progress is not None and status != Status.INTERRUPTED:
-        progress(total_imp, float(clock[0] + clock[3]))
+        progress(total_imp, float(clock[0] + clock[1]))
     seg_time = np.concatenate(seg_t)
-    seg_mode = np.concatenate(seg_m)
+    seg_held = np.concatenate(seg_h)
     seg_state = np.concatenate(seg_s)
     # The initial segment's mode: a start held at the stop is resolved by the first event
-    # at t0 (which then follows it), so mode 0 is right for the zero-length first piece.
+    # at t0 (which then follows it), so "free" is right for the zero-length first piece.
     # Local time + offset can round a hair below t0 for a run that ends where it started.
-    t_final = max(t0, float(clock[0] + clock[3])) if status != Status.T_END else float(t_end)
+    t_final = max(t0, float(clock[0] + clock[1])) if status != Status.T_END else float(t_end)
+    seg_mode = _segment_mode(model, seg_held)
+    final_mode = int(modes[0]) if k == 1 else (0 if not modes.any() else
+                                               (int(modes[modes != 0][0])
+                                                if np.count_nonzero(modes) == 1 else 2))
     sim = Simulation(
         model=model, parameters=params, sigma=sig, t0=t0, t_final=t_final,
-        final_state=s.copy(), final_mode=int(clock[1]), status=status,
+        final_state=s.copy(), final_mode=final_mode, status=status,
         impact_time=np.concatenate(logs["t"]), impact_stop=np.concatenate(logs["stop"]),
+        impact_constraint=np.concatenate(logs["con"]),
         impact_position=np.concatenate(logs["z"]).reshape(-1, n),
         impact_velocity_before=np.concatenate(logs["vb"]).reshape(-1, n),
         impact_velocity_after=np.concatenate(logs["va"]).reshape(-1, n),
         segment_time=seg_time, segment_mode=seg_mode, segment_state=seg_state,
-        steps=int(total_steps),
+        segment_held=seg_held, steps=int(total_steps),
     )
     if dense_dt is not None:
         nsamp = math.floor((t_final - t0) / dense_dt + 1e-9) + 1

@@ -12,11 +12,12 @@ and design files. Nothing here imports from the layers above.
 
 from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
 from .impact_oscillator import impact_oscillator
-from .linear_system import LinearSystem
+from .linear_system import Constraint, LinearSystem
 from .paper_blade import paper_blade, paper_blade_tuning, paper_parameters
 
 __all__ = [
     "EngineOrderForcing",
+    "Constraint",
     "LinearSystem",
     "Stops",
     "Structure",
