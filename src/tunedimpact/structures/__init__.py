@@ -16,7 +16,7 @@ and design files. Nothing here imports from the layers above.
 from ._structure import EngineOrderForcing, Stops, Structure, TuningFamily
 from .builders import BUILDERS, StructureBuilder, build_structure, register_builder
 from .impact_oscillator import impact_oscillator
-from .linear_system import LinearSystem
+from .linear_system import Constraint, LinearSystem
 from .multi_absorber import Absorber, multi_absorber_blade, multi_absorber_tuning
 from .paper_blade import paper_blade, paper_blade_tuning, paper_parameters
 
@@ -26,6 +26,7 @@ __all__ = [
     "build_structure",
     "register_builder",
     "EngineOrderForcing",
+    "Constraint",
     "LinearSystem",
     "Stops",
     "Structure",
