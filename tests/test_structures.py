@@ -305,8 +305,10 @@ def test_per_coordinate_phases_superpose():
         one = s.replace(forcing=EngineOrderForcing(shape, order=s.order))
         want = want + sl.steady_state(one, sig) * np.exp(1j * ph[k])
     np.testing.assert_allclose(z, want, rtol=1e-12)
-    with pytest.raises(ParameterError, match="forcing.phase"):
-        sp.at(0.5)
+    # the engine takes per-coordinate phases: F̂_k = a s_k e^{iφ_k}
+    np.testing.assert_allclose(sp.at(0.5).complex_force,
+                               sp.forcing.amplitude * np.asarray(sp.forcing.shape)
+                               * np.exp(1j * np.asarray(ph)), rtol=1e-15)
     flipped = s.replace(forcing=EngineOrderForcing(s.forcing.shape, order=s.order,
                                                    phase=(0.3, 0.3 + math.pi, 0.3)))
     sys_ = flipped.at(0.5)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .linear_system import LinearSystem
+from .linear_system import Constraint, LinearSystem
 from .parameters import (
     ParameterError,
     check_range,
@@ -463,6 +463,10 @@ class Structure:
     def at(self, sigma: float) -> LinearSystem:
         """The structure at one rotor speed, for the simulator and the orbit solvers.
 
+        Every :class:`Stops` becomes one constraint of the engine (a coordinate stop); with
+        exactly one the system is the single-stop form the orbit solvers read. Forcing
+        phases that differ by other than 0 or π become per-coordinate phases.
+
         Parameters
         ----------
         sigma : float
@@ -471,32 +475,35 @@ class Structure:
         Returns
         -------
         LinearSystem
-
-        Raises
-        ------
-        ParameterError
-            If the structure does not have exactly one constrained coordinate (the engine
-            handles one), or its forcing phases differ by other than 0 or π.
         """
         s = float(check_sigma(sigma, positive=True))
-        if len(self.stops) != 1:
-            raise ParameterError("stops", f"<{len(self.stops)} constrained coordinates>",
-                                 "exactly one for the simulator")
-        st = self.stops[0]
-        force, phase = self.forcing.real_form()
-        return LinearSystem(
-            mass=self.mass,
-            damping=self.damping_at(s),
-            stiffness=self.stiffness(s),
-            force=force,
-            omega=self.forcing.order * s,
-            phase=phase,
-            stop=st.coordinate,
-            lower=st.lower,
-            upper=st.upper,
-            restitution=st.restitution,
-            direction=None if st.direction is None else np.array(st.direction),
-        )
+        try:
+            force, phase = self.forcing.real_form()
+            force_phase = None
+        except ParameterError:
+            # several phases (e.g. engine-order excitation of several blades)
+            force = self.forcing.amplitude * np.asarray(self.forcing.shape, dtype=float)
+            phase = 0.0
+            force_phase = np.asarray(self.forcing.phase, dtype=float)
+        common = dict(mass=self.mass, damping=self.damping_at(s), stiffness=self.stiffness(s),
+                      force=force, omega=self.forcing.order * s, phase=phase,
+                      force_phase=force_phase)
+        if len(self.stops) == 1:
+            st = self.stops[0]
+            return LinearSystem(
+                **common,
+                stop=st.coordinate,
+                lower=st.lower,
+                upper=st.upper,
+                restitution=st.restitution,
+                direction=None if st.direction is None else np.array(st.direction),
+            )
+        n = self.mass.shape[0]
+        cons = [Constraint(np.eye(n)[st.coordinate], st.lower, st.upper, st.restitution,
+                           None if st.direction is None else np.array(st.direction),
+                           law=st.law)
+                for st in self.stops]
+        return LinearSystem(**common, constraints=cons)
 
     def label(self, i: int) -> str:
         """``"name [unit]"`` of coordinate i, for axes and tables.
