@@ -291,6 +291,10 @@ def test_forced_response_of_random_structures(seed):
     np.testing.assert_allclose(sl.complex_amplitudes(sd, sig), want, rtol=1e-10)
 
 
+def test_a_structure_without_stops_is_a_system_without_constraints():
+    assert _good(stops=()).at(0.5).n_constraints == 0
+
+
 def test_per_coordinate_phases_superpose():
     rng = np.random.default_rng(7)
     s = _random_structure(rng, 3)
@@ -388,7 +392,6 @@ def test_bad_structures_are_refused_naming_the_field(kw, field):
     (lambda: EngineOrderForcing((1.0,), order=1, amplitude=-1), "forcing.amplitude"),
     (lambda: paper_blade(Parameters(mass_ratio=0.0)), "mass_ratio"),
     (lambda: paper_blade("design.toml"), "source"),
-    (lambda: _good(stops=()).at(0.5), "stops"),
     (lambda: _good().at(0.0), "sigma"),
     (lambda: sl.resonance_speeds(_good(), 1.0, 0.5), "sigma_max"),
     (lambda: sl.mode_shapes(_good(), 0.5, coordinate=5), "coordinate"),
