@@ -5,9 +5,9 @@ The system is a ring of N blade–absorber sectors (the paper's blade with its a
 κ (x_j's equation gets κ(2x_j − x_{j−1} − x_{j+1})), and blade j forced by
 f cos(nστ − 2πnj/N) (engine order n = 3: a travelling wave). That is 2N degrees of freedom
 and k = N constraints |y_j| ≤ 1. The baseline integrates the same equations with DOP853
-(rtol 1e-10, atol 1e-12), one terminal event per stop (2N events) plus, for every absorber
-within 0.05 of a stop, an event on its velocity ẏ_j = 0 (the apex safeguard, so that a
-near-graze is not stepped over), restarted after each impact with the same impact law.
+(rtol 1e-10, atol 1e-12), one terminal event per stop (2N events) plus an event on every
+gap velocity ẏ_j = 0 (the apex safeguard, so that a near-graze is not stepped over),
+restarted after each impact with the same impact law.
 
 Also: the cost per impact of our engine as k grows (k = 1, 2, 4, 12, 24 sectors).
 
@@ -21,15 +21,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from tunedimpact import Parameters
 from tunedimpact.engine.simulate import HybridModel, simulate
 from tunedimpact.structures import Constraint, LinearSystem
 from tunedimpact.structures.parameters import damping_matrix, mass_matrix, stiffness_matrix
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from _multistop_reference import ReferenceProblem, reference_simulate  # noqa: E402
 
 SIGMA = 0.33
 FORCE = 0.005
@@ -62,59 +66,17 @@ def ring(n_sectors: int, sigma: float = SIGMA, coupling: float = COUPLING) -> Li
 
 
 def baseline(system: LinearSystem, s0, n_impacts: int, rtol=1e-10, atol=1e-12):
-    """solve_ivp DOP853 with 2k terminal stop events (+ apex events), restarted at impacts."""
-    n = system.ndof
-    mi = np.linalg.inv(system.mass)
-    fh = system.complex_force
-    cons = system.constraints
-    period = 2 * np.pi / system.omega
+    """solve_ivp DOP853 with one terminal event per stop and the apex safeguard.
 
-    def rhs(t, s):
-        f = (fh * np.exp(1j * system.omega * t)).real
-        return np.concatenate([s[n:], mi @ (f - system.damping @ s[n:]
-                                            - system.stiffness @ s[:n])])
-
-    events, kinds = [], []
-    for i, c in enumerate(cons):
-        for side, bound in ((1, c.upper), (-1, c.lower)):
-            def ev(t, s, c=c, bound=bound):
-                return c.normal @ s[:n] - bound
-            ev.terminal = True
-            ev.direction = side
-            events.append(ev)
-            kinds.append((i, side))
-    t, s = 0.0, np.array(s0, float)
-    times, which = [], []
-    while len(times) < n_impacts:
-        # apex safeguard for the absorbers near a stop: a zero of the gap velocity ends the
-        # step there, so a graze between two solver steps is looked at
-        apex = []
-        for c in cons:
-            g = c.normal @ s[:n]
-            if min(c.upper - g, g - c.lower) < 0.05:
-                def av(t, s, c=c):
-                    return c.normal @ s[n:]
-                av.terminal = True
-                apex.append(av)
-        sol = solve_ivp(rhs, (t, t + period), s, method="DOP853", rtol=rtol, atol=atol,
-                        events=events + apex)
-        hits = [(te[0], q) for q, te in enumerate(sol.t_events[:len(events)]) if len(te)]
-        ap = [te[0] for te in sol.t_events[len(events):] if len(te) and te[0] > t + 1e-9]
-        if not hits:
-            if ap:
-                ta = min(ap)
-                t, s = ta, sol.sol(ta) if sol.sol is not None else sol.y[:, -1]
-            else:
-                t, s = sol.t[-1], sol.y[:, -1]
-            continue
-        t, q = min(hits)
-        s = sol.y_events[q][0].copy()
-        i, side = kinds[q]
-        c = cons[i]
-        s[n:] -= (1 + c.restitution) * (c.normal @ s[n:]) * c.direction
-        times.append(t)
-        which.append(i)
-    return np.array(times), np.array(which)
+    This is the slow reference of the tests (``tests/_multistop_reference.py``: one terminal
+    event per finite bound, a non-terminal event on every gap velocity so that a graze
+    inside one solver step is not stepped over, events polished by Newton steps), run at
+    the tolerances of ``benchmarks/simulate.py``'s baseline.
+    """
+    prob = ReferenceProblem.from_system(system)
+    run = reference_simulate(prob, 0.0, s0, n_impacts, rtol=rtol, atol=atol,
+                             stop_unsupported=True)
+    return run.time, run.constraint
 
 
 def timed(fn, repeat):

@@ -2,8 +2,8 @@
 
 The files were written by ``tests/reference/make_reference.py`` from a pristine checkout of
 the commit stored in each file (``provenance``), before the structure refactor of issue 10.
-Everything is compared to 1e-12 (relative, absolute below 1), the 1,000-impact sequences to
-1e-10. A reference that changes because of a deliberate fix must be regenerated with that
+Everything is compared to 1e-12 (relative, absolute below 1), the 1,000-impact sequences too
+(the k-constraint engine of issue 11 reproduces them bit for bit). A reference that changes because of a deliberate fix must be regenerated with that
 script and the change stated in the commit, never loosened here.
 """
 
@@ -92,7 +92,7 @@ def test_impact_sequences_reference():
     got = ref.impacts_reference()
     for key, w in want.items():
         if key != "provenance":
-            assert_close(key, got[key], w, tol=1e-10)
+            assert_close(key, got[key], w, tol=1e-12)
 
 
 def test_fig11_panel_reference():
@@ -146,6 +146,6 @@ def test_structure_path_reproduces_the_references():
     imp = _load("impacts")
     for name, sg in ref.IMPACT_CASES:
         run = simulate(paper_blade(FIG8).at(sg), None, np.zeros(4), max_impacts=ref.N_IMPACTS)
-        assert_close(f"{name}_time", run.impact_time, imp[f"{name}_time"], tol=1e-10)
+        assert_close(f"{name}_time", run.impact_time, imp[f"{name}_time"], tol=1e-12)
         assert_close(f"{name}_velocity_after", run.impact_velocity_after,
-                     imp[f"{name}_velocity_after"], tol=1e-10)
+                     imp[f"{name}_velocity_after"], tol=1e-12)
