@@ -7,7 +7,9 @@ Every function takes the paper's :class:`~tunedimpact.structures.parameters.Para
 why the paper keeps its own); the quadratic, the flight checks and extrema, the saltation
 matrices, multipliers and the stable/neutral rule are one code for both, and so are the
 shooting (:func:`periodic_orbit`, :func:`follow_branch`, :func:`bifurcating_orbit`) and
-:func:`locate_bifurcations`.
+:func:`locate_bifurcations`. :func:`periodic_orbit`, :func:`saltation_matrix` and
+:func:`impact_lyapunov_exponent` also take a :class:`~tunedimpact.structures.LinearSystem` with
+any number of constraints (an impact sequence then says which constraint each impact hits).
 
 Symmetric orbits (paper Section 4)
 ----------------------------------
@@ -51,7 +53,9 @@ U e_ẏᵀ, U = (0, 0, u_x, 1)), the linearised jump of a perturbation measured 
 
 The vector field depends on time through the forcing, but the surface and the reset do not,
 so in the extended phase space (s, τ) with τ' = 1 the time row drops out and the formula is
-the autonomous one with F evaluated at the impact time. The monodromy matrix of a cycle is
+the autonomous one with F evaluated at the impact time. For a general gap h = c·z − b of a
+system with several constraints ∇h = (c, 0), ∇h·F⁻ = c·z'⁻ and R = I − (1+e)(0, U)(0, c)ᵀ
+(docs/theory.md, "Orbits with several constraints"). The monodromy matrix of a cycle is
 M = Π S_i Φ(Δ_i); for the symmetric orbit both impacts give the same S (the flow is odd under
 s → −s, τ → τ + T/2), so M = K², K = −SΦ, and the Floquet multipliers are μ = κ² with κ the
 eigenvalues of the half map K. κ = +1: fold; κ = −1 (μ = +1 without a fold): symmetry breaking
@@ -85,7 +89,7 @@ import numpy as np
 import xarray as xr
 
 from .._labels import cf_attrs, cf_variable
-from ..engine.flight import FlightModel
+from ..engine.flight import EXIT_NONE, MAX_STEPS, FlightModel, first_crossing_kernel
 from ..structures import LinearSystem
 from ..structures.parameters import (
     ParameterError,
@@ -108,6 +112,7 @@ __all__ = [
     "bifurcations_dataset",
     "check_period",
     "follow_branch",
+    "impact_lyapunov_exponent",
     "locate_bifurcations",
     "orbit_curve",
     "periodic_orbit",
@@ -223,6 +228,20 @@ def _reset_matrix(restitution: float, direction: np.ndarray, stop: int) -> np.nd
     n = direction.shape[0]
     uvec = np.concatenate([np.zeros(n), direction])
     return np.eye(2 * n) - (1.0 + restitution) * np.outer(uvec, np.eye(2 * n)[n + stop])
+
+
+def _constraint_reset(con: Any, n: int) -> np.ndarray:
+    """R of z'⁺ = z'⁻ − (1+e)(c·z'⁻) U for one :class:`~tunedimpact.structures.Constraint`.
+
+    For a coordinate stop (c = e_j) this is :func:`_reset_matrix` itself (the same numbers).
+    """
+    u = np.asarray(con.direction, dtype=float)
+    j = con.coordinate
+    if j >= 0:
+        return _reset_matrix(con.restitution, u, j)
+    uvec = np.concatenate([np.zeros(n), u])
+    cvec = np.concatenate([np.zeros(n), np.asarray(con.normal, dtype=float)])
+    return np.eye(2 * n) - (1.0 + con.restitution) * np.outer(uvec, cvec)
 
 
 def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
@@ -351,19 +370,28 @@ def _flight_coefficients(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray]
 
 
 def _saltation(amat: np.ndarray, rmat: np.ndarray, stop: int, force: np.ndarray,
-               s_minus: np.ndarray) -> np.ndarray:
+               s_minus: np.ndarray, normal: np.ndarray | None = None) -> np.ndarray:
     """S = R + (F⁺ − R F⁻) e_jᵀ / z'_j⁻, batched over the leading axes.
 
     F∓ = A s∓ + ``force`` (the forcing term of the field at the impact time), s⁺ = R s⁻.
+    With ``normal`` = c (N,) the surface is the gap c·z = b instead of z_j = b:
+    S = R + (F⁺ − R F⁻)(c, 0)ᵀ / (c·z'⁻) (``stop`` is then unused).
     """
     n = s_minus.shape[-1] // 2
     f_minus = np.einsum("...ij,...j->...i", amat, s_minus) + force
     s_plus = s_minus @ rmat.T
     f_plus = np.einsum("...ij,...j->...i", amat, s_plus) + force
+    if normal is None:
+        rate = s_minus[..., n + stop:n + stop + 1]
+    else:
+        rate = (s_minus[..., n:] @ normal)[..., None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        col = (f_plus - f_minus @ rmat.T) / s_minus[..., n + stop:n + stop + 1]
+        col = (f_plus - f_minus @ rmat.T) / rate
     salt = np.broadcast_to(rmat, (*s_minus.shape[:-1], 2 * n, 2 * n)).copy()
-    salt[..., :, stop] += col
+    if normal is None:
+        salt[..., :, stop] += col
+    else:
+        salt[..., :, :n] += col[..., :, None] * normal
     return salt
 
 
@@ -531,6 +559,12 @@ class Orbit:
         undamped elliptic orbits; module notes): neither ``stable`` nor unstable.
     structure : Structure or None
         The structure of an orbit of :func:`periodic_orbit` on a structure (else None).
+    constraints : ndarray (k,) of int or None
+        Index of the constraint hit at each impact (:func:`periodic_orbit` always sets it;
+        None, the symmetric orbits, means constraint 0 throughout).
+    linear_system : LinearSystem or None
+        The system of an orbit of :func:`periodic_orbit` on a
+        :class:`~tunedimpact.structures.LinearSystem` (then ``sigma`` is NaN).
     """
 
     params: Parameters | None
@@ -546,11 +580,16 @@ class Orbit:
     residual: float
     neutral: bool = False
     structure: Any = None
+    constraints: np.ndarray | None = None
+    linear_system: Any = None
 
     @property
     def system(self) -> Any:
-        """What the orbit belongs to: ``structure`` if set, else ``params``."""
-        return self.structure if self.structure is not None else self.params
+        """What the orbit belongs to: ``structure`` or ``linear_system`` if set, else
+        ``params``."""
+        if self.structure is not None:
+            return self.structure
+        return self.linear_system if self.linear_system is not None else self.params
 
     @property
     def stability(self) -> str:
@@ -559,13 +598,15 @@ class Orbit:
 
     @property
     def period_time(self) -> float:
-        """Duration of the cycle, k'·2π/(nσ)."""
+        """Duration of the cycle, k'·2π/(nσ) (k'·2π/ω for a LinearSystem)."""
+        if self.linear_system is not None:
+            return self.periods * 2.0 * math.pi / self.linear_system.omega
         return self.periods * 2.0 * math.pi / (self.system.order * self.sigma)
 
     def monodromy(self) -> np.ndarray:
         """Monodromy matrix Π S_i Φ(Δ_i) based just after the first impact (2N×2N)."""
         return _monodromy(_flight_model(self.system, self.sigma), self.times, self.states,
-                          self.periods)
+                          self.periods, _orbit_constraints(self))
 
     def trajectory(self, points: int = 400) -> xr.Dataset:
         """The closed-form motion over one cycle, sampled at ``points`` times per flight."""
@@ -626,7 +667,13 @@ class SymmetricOrbit(Orbit):
 
 def _trajectory_dataset(t: np.ndarray, s: np.ndarray, orbit: Orbit) -> xr.Dataset:
     st = orbit.structure
-    if st is None:
+    if orbit.linear_system is not None:
+        n = orbit.linear_system.ndof
+        names = [(f"z{i}", f"coordinate z_{i}", "1") for i in range(n)]
+        names += [(f"z{i}_dot", f"rate dz_{i}/dτ", "1") for i in range(n)]
+        attrs = {"n_constraints": int(orbit.linear_system.n_constraints)}
+        tau = cf_attrs("time τ", "1")
+    elif st is None:
         names = [("x", "blade angle x = θ/ψ₀", "psi0"), ("y", "absorber angle y = ψ/ψ₀", "psi0"),
                  ("xdot", "blade velocity ẋ", "psi0 omega0"),
                  ("ydot", "absorber velocity ẏ", "psi0 omega0")]
@@ -1197,8 +1244,19 @@ def orbit_curve(
 _FLIGHT_CACHE: dict[tuple, FlightModel] = {}
 
 
-def _flight_model(system: Any, sigma: float) -> FlightModel:
-    """The exact flight of the paper's parameters or of a structure at σ (cached)."""
+def _flight_model(system: Any, sigma: float | None) -> FlightModel:
+    """The exact flight of the paper's parameters or of a structure at σ, or of a
+    :class:`LinearSystem` itself (σ unused), cached."""
+    if isinstance(system, LinearSystem):
+        # A LinearSystem holds arrays (not hashable): cached by identity.
+        key: tuple = ("linear", id(system))
+        fm = _FLIGHT_CACHE.get(key)
+        if fm is None or fm.system is not system:
+            if len(_FLIGHT_CACHE) > 64:
+                _FLIGHT_CACHE.clear()
+            fm = FlightModel.build(system)
+            _FLIGHT_CACHE[key] = fm
+        return fm
     key = (system, float(sigma))
     fm = _FLIGHT_CACHE.get(key)
     if fm is None:
@@ -1211,13 +1269,35 @@ def _flight_model(system: Any, sigma: float) -> FlightModel:
     return fm
 
 
-def _field(fm: FlightModel, t: float, s: np.ndarray) -> np.ndarray:
-    """Vector field F(s, τ) = A s + b cos(ωτ)."""
-    sysm = fm.system
+def _forcing(sysm: LinearSystem, t: Any) -> np.ndarray:
+    """The forcing part b(τ) of the field F = A s + b(τ), shape ``t.shape + (2N,)``:
+    b = (0, M⁻¹(Re(F̂ e^{iωτ}) + F₀)), per-coordinate phases and constant force included."""
     n = sysm.ndof
-    b = np.zeros(2 * n)
-    b[n:] = np.linalg.solve(sysm.mass, sysm.force)
-    return fm.a @ s + b * math.cos(fm.omega * t + sysm.phase)
+    t = np.asarray(t, dtype=float)
+    if sysm.force_phase is None:
+        b = np.zeros(2 * n)
+        b[n:] = np.linalg.solve(sysm.mass, sysm.force)
+        out = np.cos(sysm.omega * t + sysm.phase)[..., None] * b
+    else:
+        bc = np.zeros(2 * n, dtype=complex)
+        bc[n:] = np.linalg.solve(sysm.mass, sysm.complex_force)
+        out = (bc * np.exp(1j * sysm.omega * t)[..., None]).real
+    if np.any(sysm.constant_force):
+        b0 = np.zeros(2 * n)
+        b0[n:] = np.linalg.solve(sysm.mass, sysm.constant_force)
+        out = out + b0
+    return out
+
+
+def _field(fm: FlightModel, t: float, s: np.ndarray) -> np.ndarray:
+    """Vector field F(s, τ) = A s + b(τ)."""
+    sysm = fm.system
+    if sysm.force_phase is None and not np.any(sysm.constant_force):
+        n = sysm.ndof
+        b = np.zeros(2 * n)
+        b[n:] = np.linalg.solve(sysm.mass, sysm.force)
+        return fm.a @ s + b * math.cos(fm.omega * t + sysm.phase)
+    return fm.a @ s + _forcing(sysm, t)
 
 
 def _fly(fm: FlightModel, t0: float, s0: np.ndarray, t1: float) -> np.ndarray:
@@ -1228,32 +1308,52 @@ def _system_reset(sysm: LinearSystem) -> np.ndarray:
     return _reset_matrix(sysm.restitution, np.asarray(sysm.direction, dtype=float), sysm.stop)
 
 
-def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
-                     s_minus: Any) -> np.ndarray:
-    """Saltation matrix S of an impact of the constrained coordinate on a stop.
+def _check_constraint_index(sysm: LinearSystem, constraint: Any, name: str) -> np.ndarray:
+    """Validated constraint indices (any shape) of a system with k ≥ 1 constraints."""
+    k = sysm.n_constraints
+    if k == 0:
+        raise ParameterError("system", "<no constraints>", "a system with at least one constraint")
+    ci = np.asarray(constraint)
+    if ci.dtype == bool or not np.issubdtype(ci.dtype, np.integer) \
+            or np.any(ci < 0) or np.any(ci >= k):
+        shown = ci.tolist() if ci.size <= 8 else f"<{ci.size} values>"
+        raise ParameterError(name, shown, f"constraint indices in [0, {k - 1}]")
+    return ci.astype(np.int64)
 
-    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻), with R the linear impact reset (the restitution law
-    on z'_j with the coupled jump of the other velocities along the impact direction u),
-    F∓ = A s∓ + b cos(ωτ) the vector field just before and just after the impact,
-    s⁺ = R s⁻, and the impact surface h = z_j − stop, so ∇h = e_j and ∇h·F⁻ = z'_j⁻. It maps
-    a perturbation of the state just before the impact to the perturbation just after it,
-    accounting for the shift of the impact time; the Floquet multipliers of
-    :mod:`tunedimpact.analysis.orbits` (symmetric orbits and shooting) and the Lyapunov exponent of
-    :func:`tunedimpact.analysis.sweeps.lyapunov_exponent` are products of S and flight transitions.
+
+def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
+                     s_minus: Any, constraint: Any = 0) -> np.ndarray:
+    """Saltation matrix S of an impact on a constraint c·z = b.
+
+    S = R + (F⁺ − R F⁻) ∇hᵀ / (∇h·F⁻), with R the linear impact reset of the constraint
+    (z'⁺ = z'⁻ − (1+e)(c·z'⁻) U: the restitution law on the gap velocity with the coupled
+    jump of all velocities along the impact direction U), F∓ = A s∓ + b(τ) the vector field
+    just before and just after the impact, s⁺ = R s⁻, and the impact surface
+    h = c·z − b, so ∇h = (c, 0) and ∇h·F⁻ = c·z'⁻ (z'_j⁻ for a stop on coordinate j,
+    c = e_j). It maps a perturbation of the state just before the impact to the
+    perturbation just after it, accounting for the shift of the impact time; the Floquet
+    multipliers of :mod:`tunedimpact.analysis.orbits` (symmetric orbits and shooting) and the
+    Lyapunov exponents (:func:`impact_lyapunov_exponent`,
+    :func:`tunedimpact.analysis.sweeps.lyapunov_exponent`) are products of S and flight
+    transitions.
 
     Parameters
     ----------
     flight_model : tunedimpact.engine.flight.FlightModel
-        The flight of the system at the rotor speed (A, b, ω, phase, and the impact law of
-        its :class:`~tunedimpact.structures.LinearSystem`, which defines R).
+        The flight of the system at the rotor speed (A, b, ω, phase, and the constraints of
+        its :class:`~tunedimpact.structures.LinearSystem`, which define R).
     params : Parameters, Structure, LinearSystem or None
         What the flight model was built from (the paper's parameters, a structure, or the
-        structure at σ, ``structure.at(σ)``); its restitution must be the flight model's.
-        None: the flight model's system alone.
+        structure at σ, ``structure.at(σ)``); the restitution of each constraint used must
+        be the flight model's. None: the flight model's system alone.
     t : float or array_like
         Impact time(s) τ, shape () or (k,).
     s_minus : array_like
-        State(s) (z, z') just before the impact, shape (2N,) or (k, 2N); z'_j⁻ ≠ 0.
+        State(s) (z, z') just before the impact, shape (2N,) or (k, 2N); c·z'⁻ ≠ 0.
+    constraint : int or array_like of int
+        Index of the constraint hit (0 ≤ i < number of constraints), one for all impacts
+        or one per impact, shape () or (k,). Default 0 (the only one of a single-stop
+        system).
 
     Returns
     -------
@@ -1261,85 +1361,269 @@ def saltation_matrix(flight_model: FlightModel, params: Any, t: Any,
         S, shape (2N, 2N), or (k, 2N, 2N) for k impacts.
     """
     sysm = flight_model.system
-    if params is not None:
-        e = (params.stops[0].restitution if _is_structure(params) and params.stops
-             else getattr(params, "restitution", sysm.restitution))
-        if e != sysm.restitution:
-            raise ParameterError("params.restitution", e,
-                                 f"that of the flight model's system ({sysm.restitution:g})")
     sm = np.asarray(s_minus, dtype=float)
+    ci = np.broadcast_to(_check_constraint_index(sysm, constraint, "constraint"),
+                         sm.shape[:-1])
+    if params is not None:
+        for q in np.unique(ci):
+            mine = sysm.constraints[int(q)].restitution
+            if isinstance(params, LinearSystem):
+                e = params.constraints[int(q)].restitution
+            elif _is_structure(params):
+                e = params.stops[int(q)].restitution if len(params.stops) > q else mine
+            else:
+                e = params.restitution
+            if e != mine:
+                raise ParameterError("params.restitution", e,
+                                     f"that of the flight model's constraint {int(q)} ({mine:g})")
     n = sysm.ndof
-    b = np.zeros(2 * n)
-    b[n:] = np.linalg.solve(sysm.mass, sysm.force)
-    cos = np.cos(flight_model.omega * np.asarray(t, dtype=float) + sysm.phase)[..., None]
-    return _saltation(flight_model.a, _system_reset(sysm), sysm.stop, cos * b, sm)
+    force = _forcing(sysm, t)
+    if sysm.n_constraints == 1 and sysm.stop >= 0:
+        # The single coordinate stop: the same arithmetic as always.
+        return _saltation(flight_model.a, _system_reset(sysm), sysm.stop, force, sm)
+    force = np.broadcast_to(force, sm.shape)
+    out = np.empty(sm.shape[:-1] + (2 * n, 2 * n))
+    for q in np.unique(ci):
+        con = sysm.constraints[int(q)]
+        rmat = _constraint_reset(con, n)
+        sel = ci == q
+        j = con.coordinate
+        out[sel] = _saltation(flight_model.a, rmat, j, force[sel], sm[sel],
+                              None if j >= 0 else np.asarray(con.normal, dtype=float))
+    return out
 
 
-def _monodromy(fm: FlightModel, times, states, periods) -> np.ndarray:
+def _orbit_constraints(orbit: Orbit) -> np.ndarray:
+    c = orbit.constraints
+    return np.zeros(len(orbit.times), dtype=np.int64) if c is None else np.asarray(c, np.int64)
+
+
+def _monodromy(fm: FlightModel, times, states, periods, constraints=None) -> np.ndarray:
     """Π S_i Φ(Δ_i) over one cycle, based just after the first impact."""
     tc = periods * 2.0 * math.pi / fm.omega
     k = len(times)
+    cons = np.zeros(k, dtype=np.int64) if constraints is None else np.asarray(constraints)
     mono = np.eye(fm.a.shape[0])
     for i in range(k):
         ta = times[i]
+        nxt = (i + 1) % k
         tb = times[i + 1] if i + 1 < k else times[0] + tc
         sm = _fly(fm, ta, states[i], tb)
-        mono = saltation_matrix(fm, None, tb, sm) @ fm.transition(tb - ta) @ mono
+        mono = saltation_matrix(fm, None, tb, sm, int(cons[nxt])) @ fm.transition(tb - ta) @ mono
     return mono
+
+
+def impact_lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
+    """Largest Lyapunov exponent of the impact map along a run of any system, per forcing period.
+
+    The same Benettin product as :func:`tunedimpact.analysis.sweeps.lyapunov_exponent`
+    (which needs a run of the paper's model): J_i = S_{i+1} Φ(τ_{i+1} − τ_i) with the
+    saltation matrix of the constraint each impact hits (:func:`saltation_matrix`), a
+    tangent vector renormalised at every impact, the logarithms summed after the first
+    ``warmup`` share of the impacts. For the paper's model the two give the same number; a
+    periodic orbit gives ln|μ_max| / N_T. For a system of uncoupled parts (block-diagonal
+    M, C, K, each constraint acting on one part) every J_i is block-diagonal, so the
+    exponent is the largest of the parts'.
+
+    Parameters
+    ----------
+    run : tunedimpact.engine.simulate.Simulation
+        A run of any :class:`~tunedimpact.structures.LinearSystem` (k ≥ 1 constraints) with
+        at least 3 impacts.
+    warmup : float
+        Share of the impact steps, in [0, 1), used only to align the tangent vector.
+
+    Returns
+    -------
+    float
+        λ in 1/(forcing period T = 2π/ω); NaN if the run has fewer than 3 impacts, contains
+        sticking or simultaneous impacts (the map is then not a smooth flight-and-impact
+        product).
+    """
+    w = check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
+    if not all(hasattr(run, a) for a in ("model", "impact_time", "impact_constraint")):
+        raise ParameterError("run", type(run).__name__, "a Simulation")
+    k = run.n_impacts
+    if k < 3 or run.sticking_intervals.shape[0] > 0:
+        return math.nan
+    t = run.impact_time
+    if np.any(np.diff(t) <= 0.0):
+        return math.nan
+    fm = run.model.flight  # the exact flight the run used
+    s_before = np.concatenate([run.impact_position, run.impact_velocity_before], axis=1)
+    phi = fm.transition(np.diff(t))
+    salt = saltation_matrix(fm, None, t[1:], s_before[1:],
+                            np.asarray(run.impact_constraint[1:], dtype=np.int64))
+    jac = salt @ phi
+    m = s_before.shape[1]
+    v = np.ones(m) / math.sqrt(m)
+    acc = 0.0
+    start = min(int(w * (k - 1)), k - 2)
+    for i, j in enumerate(jac):
+        v = j @ v
+        nv = float(np.linalg.norm(v))
+        if not (nv > 0.0 and math.isfinite(nv)):
+            return math.nan
+        if i >= start:
+            acc += math.log(nv)
+        v /= nv
+    periods = (t[-1] - t[start]) * fm.omega / (2.0 * math.pi)
+    return acc / periods
 
 
 def _bounds(sysm: LinearSystem) -> dict[int, float]:
     return {1: sysm.upper, -1: sysm.lower}
 
 
-def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float):
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Surface:
+    """An impact surface c·z = b of the shooting unknowns: post-impact states on it are
+    (τ, s without z_j), with z_j eliminated (j the coordinate of a stop, else the largest |c_j|)."""
+
+    j: int
+    keep: list[int]
+    normal: np.ndarray | None  # None for a coordinate stop (c = e_j)
+    pmat: np.ndarray | None  # (2N, 2N−1): ∂s/∂(kept unknowns) on the surface
+    rmat: np.ndarray
+    lower: float
+    upper: float
+
+    def bound(self, side: int) -> float:
+        return self.upper if side == 1 else self.lower
+
+    def gap(self, s: np.ndarray) -> float:
+        n = s.shape[0] // 2
+        return float(s[self.j]) if self.normal is None else float(self.normal @ s[:n])
+
+    def gap_rate(self, s: np.ndarray) -> float:
+        n = s.shape[0] // 2
+        return float(s[n + self.j]) if self.normal is None else float(self.normal @ s[n:])
+
+    def grad(self, cols: np.ndarray) -> np.ndarray:
+        """∇h · cols for the rows of a (2N, …) array."""
+        n = cols.shape[0] // 2
+        return cols[self.j] if self.normal is None else self.normal @ cols[:n]
+
+    def state(self, kept: np.ndarray, side: int) -> np.ndarray:
+        m = kept.shape[0] + 1
+        s = np.empty(m)
+        s[self.keep] = kept
+        b = self.bound(side)
+        if self.normal is None:
+            s[self.j] = b
+        else:
+            n = m // 2
+            c = self.normal
+            others = [i for i in range(n) if i != self.j]
+            s[self.j] = (b - c[others] @ s[others]) / c[self.j]
+        return s
+
+
+def _surfaces(sysm: LinearSystem) -> list[_Surface]:
+    n = sysm.ndof
+    m = 2 * n
+    out = []
+    for con in sysm.constraints:
+        j = con.coordinate
+        normal = pmat = None
+        if j < 0:
+            normal = np.asarray(con.normal, dtype=float)
+            j = int(np.argmax(np.abs(normal)))
+        keep = [i for i in range(m) if i != j]
+        if normal is not None:
+            pmat = np.zeros((m, m - 1))
+            pmat[keep, np.arange(m - 1)] = 1.0
+            for col, i in enumerate(keep):
+                if i < n:
+                    pmat[j, col] = -normal[i] / normal[j]
+        out.append(_Surface(j, keep, normal, pmat, _constraint_reset(con, n), con.lower,
+                            con.upper))
+    return out
+
+
+def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float, cons=None):
     """Residuals and Jacobian of the impact-sequence periodicity conditions.
 
-    ``z`` has one row (τ, state without z_j) per impact; z_j is on the impact's stop.
+    ``z`` has one row (τ, state without z_j) per impact; z_j is fixed by the impact's
+    surface (on its stop for a coordinate stop; from c·z = b for a general gap).
     """
     sysm = fm.system
-    n, j = sysm.ndof, sysm.stop
+    n = sysm.ndof
     k = len(stops)
     m = 2 * n
-    keep = [i for i in range(m) if i != j]
-    bounds = _bounds(sysm)
-    rmat = _system_reset(sysm)
+    surf = _surfaces(sysm)
+    cons = np.zeros(k, dtype=np.int64) if cons is None else cons
     res = np.zeros(m * k)
     jac = np.zeros((m * k, m * k))
     for i in range(k):
         nxt = (i + 1) % k
+        si, sn = surf[int(cons[i])], surf[int(cons[nxt])]
         ta = z[i, 0]
         tb = z[nxt, 0] + (tc if nxt == 0 else 0.0)
-        s_i = np.empty(m)
-        s_i[keep] = z[i, 1:]
-        s_i[j] = bounds[int(stops[i])]
+        s_i = si.state(z[i, 1:], int(stops[i]))
         phi = fm.transition(tb - ta)
         sm = _fly(fm, ta, s_i, tb)
         d_ta = -phi @ _field(fm, ta, s_i)
         d_tb = _field(fm, tb, sm)
         rows = slice(m * i, m * i + m)
-        res[m * i] = sm[j] - bounds[int(stops[nxt])]
-        res[m * i + 1:m * i + m] = (rmat @ sm)[keep] - z[nxt, 1:]
-        dcols = np.column_stack([d_ta, phi[:, keep]])
-        blk_a = np.vstack([dcols[j], (rmat @ dcols)[keep]])
+        res[m * i] = sn.gap(sm) - sn.bound(int(stops[nxt]))
+        res[m * i + 1:m * i + m] = (sn.rmat @ sm)[sn.keep] - z[nxt, 1:]
+        dphi = phi[:, si.keep] if si.pmat is None else phi @ si.pmat
+        dcols = np.column_stack([d_ta, dphi])
+        blk_a = np.vstack([sn.grad(dcols), (sn.rmat @ dcols)[sn.keep]])
         blk_b = np.zeros((m, m))
-        blk_b[0, 0] = d_tb[j]
-        blk_b[1:, 0] = (rmat @ d_tb)[keep]
+        blk_b[0, 0] = sn.grad(d_tb)
+        blk_b[1:, 0] = (sn.rmat @ d_tb)[sn.keep]
         blk_b[1:, 1:] -= np.eye(m - 1)
         jac[rows, m * i:m * i + m] += blk_a
         jac[rows, m * nxt:m * nxt + m] += blk_b
     return res, jac
 
 
-def _segments_physical(fm: FlightModel, times, states, stops, tc) -> tuple[bool, float]:
+def _free_coordinate(sysm: LinearSystem) -> int:
+    """The first coordinate no stop acts on (the blade angle x for the paper), else 0."""
+    stopped = {c.coordinate for c in sysm.constraints}
+    return next((i for i in range(sysm.ndof) if i not in stopped), 0)
+
+
+def _stays_inside(fm: FlightModel, con: Any, ta: float, s_i: np.ndarray, tb: float,
+                  depart: int, arrive: int) -> bool:
+    """The gap of ``con`` reaches neither bound strictly inside (ta, tb) (it leaves side
+    ``depart`` at ta / arrives at side ``arrive`` at tb where these are non-zero)."""
+    n = fm.system.ndof
+    row = np.concatenate([np.asarray(con.normal, dtype=float), np.zeros(n)])
+    d, pc, c = fm.gap_coefficients(row, ta, s_i)
+    tend = tb
+    if arrive != 0:
+        # The last stretch provably holds only the final impact (as in the k = 1 check).
+        vrow = np.concatenate([np.zeros(n), np.asarray(con.normal, dtype=float)])
+        v = float(vrow @ _fly(fm, ta, s_i, tb))
+        if v * arrive <= 0.0:
+            return False
+        b2 = abs(pc) * fm.omega ** 2 + float(np.sum(np.abs(d) * np.abs(fm.lam) ** 2))
+        tend = tb - min(abs(v) / b2 if b2 > 0 else 0.0, 0.5 * (tb - ta))
+    _t, code, _steps = first_crossing_kernel(
+        np.ascontiguousarray(d, dtype=np.complex128),
+        np.ascontiguousarray(fm.lam, dtype=np.complex128), complex(pc), float(fm.omega),
+        float(c), float(ta), float(tend), float(con.lower), float(con.upper), int(depart),
+        MAX_STEPS)
+    return code == EXIT_NONE
+
+
+def _segments_physical(fm: FlightModel, times, states, stops, tc, cons=None
+                       ) -> tuple[bool, float]:
     """Eq. (16) on every flight of an impact sequence, and the peak |z| of the first free
     coordinate (the blade angle x for the paper)."""
     sysm = fm.system
-    n, j = sysm.ndof, sysm.stop
-    free = next((i for i in range(n) if i != j), j)
+    n = sysm.ndof
+    single = sysm.n_constraints == 1 and sysm.stop >= 0
+    j = sysm.stop
+    free = _free_coordinate(sysm)
     half = 0.5 * (sysm.upper - sysm.lower)
     mid = 0.5 * (sysm.upper + sysm.lower)
     k = len(times)
+    cons = np.zeros(k, dtype=np.int64) if cons is None else np.asarray(cons)
+    surf = _surfaces(sysm)
     ok = True
     peak = 0.0
     for i in range(k):
@@ -1348,14 +1632,28 @@ def _segments_physical(fm: FlightModel, times, states, stops, tc) -> tuple[bool,
         nxt = (i + 1) % k
         s_i = states[i]
         sm = _fly(fm, ta, s_i, tb)
-        # Arrive towards the stop, leave away from it.
-        if sm[n + j] * stops[nxt] <= 0.0 or s_i[n + j] * stops[i] > 0.0 or tb <= ta:
-            ok = False
-        if np.isfinite(half):  # one-sided stop: no crossing of the other side to check
-            d, pc, c = fm.gap_coefficients(np.eye(2 * n)[j] / half, ta, s_i, offset=-mid / half)
-            if abs(c) > 1e-12 or not no_interior_crossing(d, fm.lam, pc, fm.omega, ta, tb,
-                                                          int(stops[i]), int(stops[nxt])):
+        if single:
+            # Arrive towards the stop, leave away from it.
+            if sm[n + j] * stops[nxt] <= 0.0 or s_i[n + j] * stops[i] > 0.0 or tb <= ta:
                 ok = False
+            if np.isfinite(half):  # one-sided stop: no crossing of the other side to check
+                d, pc, c = fm.gap_coefficients(np.eye(2 * n)[j] / half, ta, s_i,
+                                               offset=-mid / half)
+                if abs(c) > 1e-12 or not no_interior_crossing(d, fm.lam, pc, fm.omega, ta, tb,
+                                                              int(stops[i]), int(stops[nxt])):
+                    ok = False
+        else:
+            ci, cn = int(cons[i]), int(cons[nxt])
+            if (surf[cn].gap_rate(sm) * stops[nxt] <= 0.0
+                    or surf[ci].gap_rate(s_i) * stops[i] > 0.0 or tb <= ta):
+                ok = False
+            else:
+                for q, con in enumerate(sysm.constraints):
+                    if not _stays_inside(fm, con, ta, s_i, tb,
+                                         int(stops[i]) if q == ci else 0,
+                                         int(stops[nxt]) if q == cn else 0):
+                        ok = False
+                        break
         dxd, pxd, _cxd = fm.gap_coefficients(np.eye(2 * n)[n + free], ta, s_i)
         times_buf = np.empty(_MAX_ZEROS)
         m = stationary_points(np.ascontiguousarray(dxd), np.ascontiguousarray(fm.lam),
@@ -1366,15 +1664,20 @@ def _segments_physical(fm: FlightModel, times, states, stops, tc) -> tuple[bool,
     return ok, peak
 
 
-def _impact_data(guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _impact_data(guess: Any):
+    """(times, states, stops, periods, constraints or None) of a seed."""
     if isinstance(guess, Orbit):
-        return guess.times.copy(), guess.states.copy(), guess.stops.copy(), guess.periods
+        cons = None if guess.constraints is None else np.asarray(guess.constraints).copy()
+        return guess.times.copy(), guess.states.copy(), guess.stops.copy(), guess.periods, cons
     if isinstance(guess, dict):
+        cons = guess.get("constraints")
         return (np.asarray(guess["times"], float), np.asarray(guess["states"], float),
-                np.asarray(guess["stops"], int), int(guess["periods"]))
-    if isinstance(guess, tuple | list) and len(guess) == 4:
-        t, s, st, k = guess
-        return np.asarray(t, float), np.asarray(s, float), np.asarray(st, int), int(k)
+                np.asarray(guess["stops"], int), int(guess["periods"]),
+                None if cons is None else np.asarray(cons))
+    if isinstance(guess, tuple | list) and len(guess) in (4, 5):
+        t, s, st, k = guess[:4]
+        cons = np.asarray(guess[4]) if len(guess) == 5 else None
+        return np.asarray(t, float), np.asarray(s, float), np.asarray(st, int), int(k), cons
     sim = getattr(guess, "simulation", None)
     if sim is not None and hasattr(guess, "period_impacts"):
         # A SteadyState of the simulator: one period of its impact log.
@@ -1384,16 +1687,18 @@ def _impact_data(guess: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         t = np.asarray(sim.impact_time[-k:], float)
         pos = np.asarray(sim.impact_position[-k:], float)
         vel = np.asarray(sim.impact_velocity_after[-k:], float)
-        return t, np.column_stack([pos, vel]), np.asarray(sim.impact_stop[-k:], int), kf
+        return (t, np.column_stack([pos, vel]), np.asarray(sim.impact_stop[-k:], int), kf,
+                np.asarray(sim.impact_constraint[-k:], np.int64))
     raise ParameterError(
         "guess", type(guess).__name__,
-        "an Orbit, a dict or a tuple (times, states, stops, periods) of post-impact data",
+        "an Orbit, a dict or a tuple (times, states, stops, periods[, constraints]) of "
+        "post-impact data",
     )
 
 
 def periodic_orbit(
     params: Parameters | Any,
-    sigma: float,
+    sigma: float | None,
     guess: Any,
     *,
     tol: float = 1e-12,
@@ -1401,27 +1706,35 @@ def periodic_orbit(
 ) -> Orbit:
     """Any periodic impacting motion, by Newton's method on a fixed impact sequence.
 
-    The unknowns are the impact times and the post-impact states (without the constrained
-    coordinate z_j, fixed on its stop by the stop sequence) of the k impacts of one cycle;
-    the conditions are that the exact flight from impact i reaches the stop of impact i+1
-    at its time and the impact law there gives its post-impact state, the last impact
-    mapping to the first k'·T later (multi-segment shooting). The Jacobian is analytic (Φ,
-    and the vector field for the time derivatives). The multipliers are those of the
-    monodromy matrix Π S_iΦ(Δ_i) with the saltation matrix of every impact.
+    The unknowns are the impact times and the post-impact states of the k impacts of one
+    cycle, each without one coordinate z_j that its impact surface fixes (the stop
+    coordinate on its stop; for a general gap c·z = b the coordinate with the largest
+    |c_j|, from the gap); the conditions are that the exact flight from impact i reaches
+    the surface of impact i+1 at its time and that constraint's impact law there gives its
+    post-impact state, the last impact mapping to the first k'·T later (multi-segment
+    shooting). The Jacobian is analytic (Φ, and the vector field for the time derivatives).
+    The multipliers are those of the monodromy matrix Π S_iΦ(Δ_i) with the saltation matrix
+    of every impact's own constraint (:func:`saltation_matrix`). Impacts on several
+    constraints at one instant (simultaneous impacts) and sticking phases are not part of
+    such a sequence: orbits containing them are not found by this function.
 
     Parameters
     ----------
-    params : Parameters or Structure
-        The paper's parameters, or any structure with one constrained coordinate (its stops
-        finite on the side(s) hit).
-    sigma : float
-        σ > 0.
+    params : Parameters, Structure or LinearSystem
+        The paper's parameters, any structure (its stops finite on the side(s) hit), or a
+        :class:`~tunedimpact.structures.LinearSystem` with any number k ≥ 1 of constraints
+        (then ``sigma`` is None: the system's ω is used).
+    sigma : float or None
+        σ > 0 for Parameters and structures; None for a LinearSystem.
     guess : Orbit, SteadyState, dict or tuple
         Seed: a neighbouring :class:`Orbit` (e.g. at a nearby σ), a periodic
-        :class:`tunedimpact.engine.simulate.SteadyState` (its last period of impacts), or post-impact data
-        ``(times, states, stops, periods)`` — e.g. the impacts of one cycle of a simulated
+        :class:`tunedimpact.engine.simulate.SteadyState` (its last period of impacts), or
+        post-impact data ``(times, states, stops, periods[, constraints])`` (a dict with
+        those keys, ``constraints`` optional) — e.g. the impacts of one cycle of a simulated
         steady state. ``states`` rows are (z, z') just after each impact ((x, y, ẋ, ẏ) for
-        the paper), shape (k, 2N).
+        the paper), shape (k, 2N); ``stops`` ±1 the side hit; ``constraints`` the index of
+        the constraint hit by each impact (required when the system has several, default
+        all 0).
     tol : float
         Max-norm of the residual at convergence.
     max_iter : int
@@ -1430,34 +1743,53 @@ def periodic_orbit(
     Returns
     -------
     Orbit
-        With multipliers, ``physical`` (Eq. 16 on every flight by the guaranteed crossing
-        search, arrival and departure directions), ``stable`` and ``neutral`` (the rule of
-        :func:`multiplier_tolerance`); ``structure`` is set for a structure.
+        With multipliers, ``constraints``, ``physical`` (every gap strictly inside its
+        stops on every flight, by the guaranteed crossing search — Eq. 16 for the paper —,
+        arrival and departure directions), ``stable`` and ``neutral`` (the rule of
+        :func:`multiplier_tolerance`); ``structure`` or ``linear_system`` is set for those.
 
     Raises
     ------
     ParameterError
-        If Newton does not converge (the message gives the residual reached).
+        If Newton does not converge (the message gives the residual reached), or for an
+        invalid seed.
     """
-    if not _is_structure(params):
-        params.require_impacting()
-    s = float(check_sigma(sigma, positive=True))
+    linear = isinstance(params, LinearSystem)
+    if linear:
+        if sigma is not None:
+            raise ParameterError("sigma", sigma, "None when a LinearSystem is given")
+        s = math.nan
+    else:
+        if not _is_structure(params):
+            params.require_impacting()
+        s = float(check_sigma(sigma, positive=True))
     fm = _flight_model(params, s)
     sysm = fm.system
-    n, j = sysm.ndof, sysm.stop
+    n = sysm.ndof
     m = 2 * n
-    times, states, stops, periods = _impact_data(guess)
+    times, states, stops, periods, cons = _impact_data(guess)
     if states.shape != (len(times), m) or len(stops) != len(times) or len(times) < 1:
         raise ParameterError("guess", states.shape, f"k impacts with states of shape (k, {m})")
     if not np.all(np.isin(stops, (-1, 1))):
         raise ParameterError("guess.stops", stops.tolist(), "each +1 or -1")
-    bounds = _bounds(sysm)
-    if not all(np.isfinite(bounds[int(st)]) for st in stops):
+    if cons is None:
+        if sysm.n_constraints > 1:
+            raise ParameterError("guess.constraints", None,
+                                 f"the constraint hit by each impact (the system has "
+                                 f"{sysm.n_constraints})")
+        cons = np.zeros(len(times), dtype=np.int64)
+    if cons.shape != (len(times),):
+        raise ParameterError("guess.constraints", np.asarray(cons).tolist(),
+                             f"one constraint index per impact ({len(times)})")
+    cons = _check_constraint_index(sysm, cons, "guess.constraints")
+    surf = _surfaces(sysm)
+    if not all(np.isfinite(surf[int(c)].bound(int(st))) for c, st in zip(cons, stops,
+                                                                            strict=True)):
         raise ParameterError("guess.stops", stops.tolist(), "only stops that exist (finite)")
     tc = periods * 2.0 * math.pi / fm.omega
-    keep = [i for i in range(m) if i != j]
-    z = np.column_stack([times, states[:, keep]])
-    res, jac = _shooting_residual(fm, z, stops, tc)
+    z = np.column_stack([times, np.array([states[i, surf[int(c)].keep]
+                                          for i, c in enumerate(cons)])])
+    res, jac = _shooting_residual(fm, z, stops, tc, cons)
     norm = np.max(np.abs(res))
     for _ in range(max_iter):
         if norm < tol:
@@ -1466,7 +1798,7 @@ def periodic_orbit(
         lam = 1.0
         while lam > 1e-4:
             trial = z + lam * step
-            r_t, j_t = _shooting_residual(fm, trial, stops, tc)
+            r_t, j_t = _shooting_residual(fm, trial, stops, tc, cons)
             n_t = np.max(np.abs(r_t))
             if n_t < norm or n_t < tol:
                 break
@@ -1476,22 +1808,22 @@ def periodic_orbit(
         raise ParameterError("guess", f"residual {norm:.3g} after {max_iter} iterations",
                              "a seed close enough to a periodic orbit with this impact sequence")
     times = z[:, 0].copy()
-    states = np.empty((len(times), m))
-    states[:, keep] = z[:, 1:]
-    states[:, j] = [bounds[int(st)] for st in stops]
+    states = np.array([surf[int(c)].state(z[i, 1:], int(stops[i])) for i, c in enumerate(cons)])
     # Normalise: first impact time in [0, T).
     period_t = 2.0 * math.pi / fm.omega
     times = times - math.floor(times[0] / period_t) * period_t
-    phys, peak = _segments_physical(fm, times, states, stops, tc)
-    mono = _monodromy(fm, times, states, periods)
+    phys, peak = _segments_physical(fm, times, states, stops, tc, cons)
+    mono = _monodromy(fm, times, states, periods, cons)
     mult = np.linalg.eigvals(mono)
     mult = mult[np.argsort(-np.abs(mult))]
     stable, neutral, _ = _stability_flags(np.array([abs(mult[0])]), mono[None], 1)
     structure = params if _is_structure(params) else None
-    return Orbit(params=None if structure is not None else params, sigma=s, times=times,
-                 states=states, stops=np.asarray(stops, int).copy(), periods=periods,
-                 multipliers=mult, physical=phys, stable=bool(stable[0]), peak_x=peak,
-                 residual=float(norm), neutral=bool(neutral[0]), structure=structure)
+    return Orbit(params=None if structure is not None or linear else params, sigma=s,
+                 times=times, states=states, stops=np.asarray(stops, int).copy(),
+                 periods=periods, multipliers=mult, physical=phys, stable=bool(stable[0]),
+                 peak_x=peak, residual=float(norm), neutral=bool(neutral[0]),
+                 structure=structure, constraints=cons.copy(),
+                 linear_system=params if linear else None)
 
 
 def follow_branch(params: Parameters | Any, orbit: Orbit, sigmas: Any) -> list[Orbit]:
@@ -1525,7 +1857,7 @@ def _rescale_seed(orbit: Orbit, sigma: float) -> dict[str, Any]:
     """Move an orbit's impact times to another σ keeping their forcing phases."""
     ratio = orbit.sigma / sigma
     return {"times": orbit.times * ratio, "states": orbit.states, "stops": orbit.stops,
-                "periods": orbit.periods}
+            "periods": orbit.periods, "constraints": orbit.constraints}
 
 
 def bifurcating_orbit(

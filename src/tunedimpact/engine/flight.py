@@ -140,12 +140,17 @@ class FlightModel:
             lam = 1j * lam.imag
         if np.max(lam.real) > 1e-12 * max(1.0, np.max(np.abs(lam))):
             raise ParameterError("stiffness", system.stiffness.tolist(), "a stable system (Re λ ≤ 0)")
-        cond = np.linalg.cond(vec)
+        # Condition number in the 1-norm from the inverse we need anyway (an SVD for the
+        # 2-norm costs more than the rest of the build for large N).
+        try:
+            vec_inv = np.linalg.inv(vec)
+            cond = np.linalg.norm(vec, 1) * np.linalg.norm(vec_inv, 1)
+        except np.linalg.LinAlgError:
+            cond = np.inf
         if not np.isfinite(cond) or cond > 1e10:
             raise ParameterError(
                 "damping", system.damping.tolist(), "a diagonalisable state matrix (no ζ = 1)"
             )
-        vec_inv = np.linalg.inv(vec)
         b = np.zeros(2 * n, dtype=complex)
         if system.force_phase is None:
             b[n:] = mi @ system.force * np.exp(1j * system.phase)

@@ -857,6 +857,31 @@ def _force_now(fh, fc, row, a, omega, t, r):
     return acc
 
 
+@nb.njit(cache=True, inline="always")
+def _far_from_stops(d, lam, p, omega, c, t, h, lo, hi):
+    """True when the gap g (coefficients as for ``first_crossing_kernel``, referred to t)
+    provably stays strictly between ``lo`` and ``hi`` on [t, t + h]:
+    |g(t+s) − g(t)| ≤ |g'(t)| s + B₂ s²/2, B₂ = Σ|d||λ|² (× e^{Re λ h} for a round-off
+    positive Re λ) + |p|ω². It spares the search of a constraint far from its stops over a
+    short window (with many constraints most are, up to the first event)."""
+    zp = p * np.exp(1j * omega * t)
+    g = zp.real + c
+    g1 = (1j * omega * zp).real
+    b2 = (abs(p.real) + abs(p.imag)) * omega * omega
+    for k in range(d.shape[0]):
+        dk = d[k]
+        lk = lam[k]
+        g += dk.real
+        g1 += (lk * dk).real
+        za = abs(dk.real) + abs(dk.imag)
+        if lk.real > 0.0:
+            za *= np.exp(lk.real * h)
+        b2 += (lk.real * lk.real + lk.imag * lk.imag) * za
+    reach = abs(g1) * h + 0.5 * b2 * h * h
+    margin = 1e-9 * (1.0 + abs(g) + reach)
+    return hi - g > reach + margin and g - lo > reach + margin
+
+
 @nb.njit(cache=True)
 def _search_order(coord, c, lo, hi, s, n, est, order):
     """Constraints in the order of a straight-line estimate of when each reaches a stop.
@@ -885,6 +910,35 @@ def _search_order(coord, c, lo, hi, s, n, est, order):
             order[j + 1] = order[j]
             j -= 1
         order[j + 1] = x
+
+
+@nb.njit(cache=True)
+def _join_at_stops(coord, c, lo, hi, modes, s, n, imp, side, n_hit):
+    """Add to the impact set every other free constraint that is, at this instant, on a
+    stop (to 1e-12) and moving into it: a slow approach is placed in time only to
+    round-off/|speed|, so two gaps of a symmetric state can cross 1e-11 apart and must
+    still impact together. Returns the new count."""
+    k = lo.shape[0]
+    for i in range(k):
+        if modes[i] != 0:
+            continue
+        seen = False
+        for a in range(n_hit):
+            if imp[a] == i:
+                seen = True
+        if seen:
+            continue
+        g = _gap(coord, c, i, s, n, 0)
+        v = _gap(coord, c, i, s, n, n)
+        if v > 0.0 and hi[i] < np.inf and hi[i] - g <= 1e-12 * (1.0 + abs(hi[i])):
+            imp[n_hit] = i
+            side[n_hit] = 1
+            n_hit += 1
+        elif v < 0.0 and lo[i] > -np.inf and g - lo[i] <= 1e-12 * (1.0 + abs(lo[i])):
+            imp[n_hit] = i
+            side[n_hit] = -1
+            n_hit += 1
+    return n_hit
 
 
 @nb.njit(cache=True)
@@ -1041,6 +1095,10 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                 i = order[oi]
                 for q in range(nh):
                     d_free[q] = half_w[q] * g_mod[i, half[q]] * w[half[q]]
+                if k > 1 and departs[i] == 0 and _far_from_stops(
+                        d_free, lam_h, g_harm[i], omega, g_const[i], t, lim - t, lo_[i],
+                        hi_[i]):
+                    continue
                 tc, code, st = first_crossing_kernel(
                     d_free, lam_h, g_harm[i], omega, g_const[i], t, lim, lo_[i], hi_[i],
                     departs[i], MAX_STEPS
@@ -1115,6 +1173,9 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                 continue
             tc = best
             _state_at(lam, vec, harm, const, omega, t, w, tc, half, half_w, s2)
+            if k > 1:
+                n_hit = _join_at_stops(coord, nrm, lo_, hi_, modes, s2, n, imp, part_side,
+                                       n_hit)
             # A hop: back at the stop it left while still moving away from it (height
             # v²/2|a| below the round-off floor of the gap, so the search cannot resolve it;
             # with large modal amplitudes this happens at rebound speeds above
@@ -1313,6 +1374,10 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                 if modes[i] != 0:
                     continue
                 _modal_sum(h_gmod[i], half_r, half_rw, wr, d)
+                if departs[i] == 0 and _far_from_stops(
+                        d[:nhr], lam_rh[:nhr], h_gharm[i], omega, h_gconst[i], t, lim - t,
+                        lo_[i], hi_[i]):
+                    continue
                 tc, code, st = first_crossing_kernel(
                     d[:nhr], lam_rh[:nhr], h_gharm[i], omega, h_gconst[i], t,
                     lim, lo_[i], hi_[i], departs[i], MAX_STEPS
@@ -1408,6 +1473,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
             # Impacts of free constraints while the others are held: the held ones take
             # part in the impact with e = 0 and lift off if their impulse vanishes and
             # their gap then separates.
+            n_hit = _join_at_stops(coord, nrm, lo_, hi_, modes, s2, n, imp, part_side, n_hit)
             for a in range(n_hit):
                 i = imp[a]
                 _snap(coord, nrm, u_, i, s2, n, hi_[i] if part_side[a] == 1 else lo_[i])
@@ -1422,11 +1488,20 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                 part_e[npart] = 0.0
                 npart += 1
             _impact_set(coord, nrm, u_, imp, part_side, part_e, npart, s2, n, pimp)
+            # A held constraint lifted off by the impulse leaves; one lifted off no faster
+            # than ``stick_velocity`` is treated like a tiny rebound: it stays held if the
+            # stop forces then hold it (else its tiny separation would be the start of a
+            # chatter that trades places with the other constraints forever).
+            n_slow = 0
             for a in range(n_hit, npart):
                 i = imp[a]
-                if pimp[a] <= 0.0 and -part_side[a] * _gap(coord, nrm, i, s2, n, n) > 0.0:
-                    new_modes[i] = 0
-            n_slow = 0
+                vsep = -part_side[a] * _gap(coord, nrm, i, s2, n, n)
+                if pimp[a] <= 0.0 and vsep > 0.0:
+                    if vsep <= stick_velocity:
+                        n_slow += 1
+                        pimp[a] = -1.0  # mark: held only if the forces hold
+                    else:
+                        new_modes[i] = 0
             for a in range(n_hit):
                 i = imp[a]
                 if abs(_gap(coord, nrm, i, s2, n, n)) <= stick_velocity:
@@ -1453,9 +1528,13 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                                                 hh.force_row, a, omega, tc, r[:mr]) > 0.0:
                         ok = False
                 if not ok:
-                    # not pushed on: those rebounds fly (and chatter on)
+                    # not pushed on: those rebounds fly (and chatter on), and the slowly
+                    # lifted constraints leave
                     for a in range(n_hit):
                         new_modes[imp[a]] = 0
+                    for a in range(n_hit, npart):
+                        if pimp[a] == -1.0:
+                            new_modes[imp[a]] = 0
                     nxt = _lookup(index, new_modes, k, need)
                     if nxt == -2:
                         reason = _R_NEED
@@ -1713,29 +1792,48 @@ class Simulation:
         res[order] = out
         return res.reshape(t.shape + (2 * self.system.ndof,))
 
-    def poincare(self):
+    def poincare(self, constraint: int = 0):
         """Poincaré section of Fig. 10: the impacts at the upper stop (y = +1).
+
+        Parameters
+        ----------
+        constraint : int
+            Which constraint's upper-bound impacts form the section (0 ≤ i < k; the only
+            one of a single-stop system).
 
         Returns
         -------
         xarray.Dataset
-            The impact log of :meth:`to_dataset` restricted to ``impact_stop == +1``
-            (dimension ``impact``): time, phase, x, ẋ, ẏ before and after.
+            The impact log of :meth:`to_dataset` restricted to ``impact_stop == +1`` on
+            ``constraint`` (dimension ``impact``): time, phase, x, ẋ, ẏ before and after.
         """
+        k = self.system.n_constraints
+        if isinstance(constraint, bool) or not isinstance(constraint, numbers.Integral) \
+                or not 0 <= constraint < max(k, 1):
+            raise ParameterError("constraint", constraint, f"an index in [0, {max(k, 1) - 1}]")
         ds = self.to_dataset(dense=False)
-        return ds.isel(impact=np.flatnonzero(self.impact_stop == 1))
+        return ds.isel(impact=np.flatnonzero((self.impact_stop == 1)
+                                             & (self.impact_constraint == constraint)))
 
     def to_dataset(self, dense: bool = True):
         """The run as an :class:`xarray.Dataset` with CF ``long_name``/``units`` attributes.
 
-        Dimensions ``impact``, ``dof``, ``sticking`` and, with a dense trajectory, ``time``.
-        Attributes are netCDF-safe (str/number only): the parameters
-        (:meth:`Parameters.to_attrs`), σ, status and message.
+        Dimensions ``impact``, ``dof``, ``constraint``, ``sticking`` and, with a dense
+        trajectory, ``time``. The constraints are variables on ``constraint``
+        (``constraint_normal`` c_i and ``constraint_direction`` U_i on (constraint, dof),
+        ``constraint_lower``, ``constraint_upper``, ``constraint_restitution``);
+        ``impact_constraint`` says which one each impact hit. Attributes are netCDF-safe
+        (str/number only): the parameters (:meth:`Parameters.to_attrs`), σ, status,
+        message, ``n_constraints``; the single-stop description ``stop_index``,
+        ``stop_lower``, ``stop_upper``, ``system_restitution`` (and the paper's named
+        variables ``x``, ``ydot_before`` … for N = 2) only for a system with one stop on one
+        coordinate, where it is unambiguous.
         """
         import xarray as xr
 
         sysm = self.system
         n = sysm.ndof
+        single = sysm.n_constraints == 1 and sysm.stop >= 0
         other = self._other()
         dl = "1"
         vars_: dict[str, Any] = {
@@ -1761,7 +1859,27 @@ class Simulation:
             "sticking_stop": ("sticking", self.sticking_intervals[:, 2].astype(np.int8),
                               {"long_name": "stop holding the absorber", "units": dl}),
         }
-        if n == 2:
+        cons = sysm.constraints
+        vars_.update({
+            "constraint_normal": (("constraint", "dof"),
+                                  np.array([c.normal for c in cons]).reshape(len(cons), n),
+                                  {"long_name": "gap normal c_i (gap c_i·z)", "units": dl}),
+            "constraint_direction": (("constraint", "dof"),
+                                     np.array([c.direction for c in cons]).reshape(len(cons), n),
+                                     {"long_name": "impact direction U_i (c_i·U_i = 1)",
+                                      "units": dl}),
+            "constraint_lower": ("constraint", np.array([c.lower for c in cons], dtype=float),
+                                 {"long_name": "lower bound of the gap (-inf: none)",
+                                  "units": dl}),
+            "constraint_upper": ("constraint", np.array([c.upper for c in cons], dtype=float),
+                                 {"long_name": "upper bound of the gap (inf: none)",
+                                  "units": dl}),
+            "constraint_restitution": ("constraint",
+                                       np.array([c.restitution for c in cons], dtype=float),
+                                       {"long_name": "coefficient of restitution e_i",
+                                        "units": dl}),
+        })
+        if n == 2 and single:
             named = {
                 "x": (self.impact_position[:, other], "primary displacement x at impact"),
                 "xdot_before": (self.xdot_before, "primary velocity ẋ before impact"),
@@ -1772,7 +1890,8 @@ class Simulation:
             for k, (v, ln) in named.items():
                 vars_[k] = ("impact", v, {"long_name": ln, "units": dl})
         coords: dict[str, Any] = {
-            "dof": ("dof", np.arange(n), {"long_name": "degree of freedom (0: x, 1: y)",
+            "dof": ("dof", np.arange(n), {"long_name": "degree of freedom (0: x, 1: y)"
+                                          if n == 2 and single else "degree of freedom",
                                           "units": "1"})}
         if dense and self.dense_time is not None:
             coords["time"] = ("time", self.dense_time, {"long_name": "time τ", "units": dl})
@@ -1784,7 +1903,8 @@ class Simulation:
         # a comment (for the blade-absorber model: z = (θ/ψ₀, ψ/ψ₀), τ = ω₀t).
         for name, (_dims, _v, a) in {**vars_, **coords}.items():
             if a.get("units") == dl and name not in ("impact_stop", "sticking_stop", "dof",
-                                                     "impact_constraint"):
+                                                     "impact_constraint",
+                                                     "constraint_restitution"):
                 a["comment"] = ("dimensionless: the model's scaled coordinates and time (blade-"
                                 "absorber model: x = θ/ψ₀, y = ψ/ψ₀, τ = ω₀t)")
         attrs: dict[str, Any] = {
@@ -1795,13 +1915,13 @@ class Simulation:
             "t_final": float(self.t_final),
             "omega": float(sysm.omega),
             "forcing_phase": float(sysm.phase),
-            "stop_index": int(sysm.stop),
-            "stop_lower": float(sysm.lower),
-            "stop_upper": float(sysm.upper),
-            "system_restitution": float(sysm.restitution),
             "n_constraints": int(sysm.n_constraints),
             "search_steps": int(self.steps),
         }
+        if single:
+            attrs.update(stop_index=int(sysm.stop), stop_lower=float(sysm.lower),
+                         stop_upper=float(sysm.upper),
+                         system_restitution=float(sysm.restitution))
         if self.sigma is not None:
             attrs["sigma"] = float(self.sigma)
         if self.parameters is not None:
@@ -1864,14 +1984,15 @@ def _check_state(model: HybridModel, state: Any, name: str = "initial_state") ->
     if not np.all(np.isfinite(s)):
         raise ParameterError(name, s.tolist(), "finite")
     for i, c in enumerate(sysm.constraints):
-        g = float(c.normal @ s[:sysm.ndof])
+        j = c.coordinate
+        g = float(s[j]) if j >= 0 else float(c.normal @ s[:sysm.ndof])
         tol = 1e-12 * max(1.0, abs(g))
         if g > c.upper + tol or g < c.lower - tol:
-            field = f"{name}[{c.coordinate}]" if c.coordinate >= 0 else f"{name} (constraint {i})"
+            field = f"{name}[{j}]" if j >= 0 else f"{name} (constraint {i})"
             raise ParameterError(field, g, f"within the stops [{c.lower:g}, {c.upper:g}]")
         inside = min(max(g, c.lower), c.upper)
-        if c.coordinate >= 0:
-            s[c.coordinate] = inside
+        if j >= 0:
+            s[j] = inside
         elif inside != g:
             s[:sysm.ndof] += (inside - g) * c.direction
     return s
@@ -1900,6 +2021,8 @@ def _check_time(name: str, value: Any, allow_inf: bool) -> float:
 def _segment_mode(model: HybridModel, held: np.ndarray) -> np.ndarray:
     """0 free, the side (±1) when one constraint is held, 2 when several are."""
     out = np.zeros(held.shape[0], dtype=np.int8)
+    if held.max(initial=-1) < 0:
+        return out
     for pos in np.unique(held[held >= 0]):
         _active, sides = model._record_sides(int(pos))
         out[held == pos] = sides[0] if sides.shape[0] == 1 else 2
@@ -1907,12 +2030,23 @@ def _segment_mode(model: HybridModel, held: np.ndarray) -> np.ndarray:
 
 
 def _initial_departs(model: HybridModel, s: np.ndarray) -> np.ndarray:
-    """+1 / −1 for each constraint whose gap starts exactly on its upper / lower stop."""
+    """+1 / −1 for each constraint whose gap starts on its upper / lower stop.
+
+    A coordinate stop is on its bound exactly. A general gap c·z is on it to round-off: a
+    state just after an impact on it (the engine's own final state, an orbit's post-impact
+    state) has c·z within a few ulps of the bound, and taken as "not on the stop" it
+    would be impacted again at once (a zero-time step of the impact map)."""
     sysm = model.system
     out = np.zeros(sysm.n_constraints, dtype=np.int8)
+    z = s[:sysm.ndof]
     for i, c in enumerate(sysm.constraints):
-        g = s[c.coordinate] if c.coordinate >= 0 else float(c.normal @ s[:sysm.ndof])
-        out[i] = 1 if g == c.upper else (-1 if g == c.lower else 0)
+        if c.coordinate >= 0:
+            g = s[c.coordinate]
+            out[i] = 1 if g == c.upper else (-1 if g == c.lower else 0)
+            continue
+        g = float(c.normal @ z)
+        tol = 1e-13 * max(1.0, float(np.abs(c.normal) @ np.abs(z)))
+        out[i] = 1 if abs(g - c.upper) <= tol else (-1 if abs(g - c.lower) <= tol else 0)
     return out
 
 
@@ -2107,7 +2241,8 @@ def impact_map(
     *,
     t_max: float = np.inf,
     stick_velocity: float = DEFAULT_STICK_VELOCITY,
-) -> tuple[float, np.ndarray, int]:
+    return_constraint: bool = False,
+) -> tuple[float, np.ndarray, int] | tuple[float, np.ndarray, int, int]:
     """One step of the impact map: state just after an impact → just after the next one.
 
     Parameters
@@ -2123,6 +2258,9 @@ def impact_map(
         Give up at this time (> t).
     stick_velocity : float
         As in :func:`simulate` (sticking and release in between are followed exactly).
+    return_constraint : bool
+        Also return which constraint was hit (for systems with several constraints; the
+        default keeps the three-value return of single-stop systems).
 
     Returns
     -------
@@ -2131,14 +2269,26 @@ def impact_map(
     state_next : ndarray, shape (2N,)
         State just after it (the state at ``t_max`` if none).
     stop : int
-        +1 or −1, the stop hit; 0 if no impact before ``t_max`` (or the step budget ran out).
+        +1 or −1, the side (upper/lower bound) hit; 0 if no impact before ``t_max`` (or the
+        step budget ran out).
+    constraint : int
+        Only with ``return_constraint``: index of the constraint hit (0 for a single-stop
+        system), −1 if none. A simultaneous impact on several constraints (one instant,
+        ``SIMULTANEOUS_TOL``) is one step of the map; ``stop`` and ``constraint`` are
+        then those of its first row in the impact log (the lowest constraint index) and
+        ``state_next`` is the state after the whole impact.
     """
     model, _, _ = _as_model(system, None)
     run = simulate(model, None, state, t0=t, t_end=t_max, max_impacts=1,
                    stick_velocity=stick_velocity, max_steps=10_000_000)
     if run.n_impacts == 0:
+        if return_constraint:
+            return run.t_final, run.final_state, 0, -1
         return run.t_final, run.final_state, 0
-    return float(run.impact_time[0]), run.final_state.copy(), int(run.impact_stop[0])
+    out = (float(run.impact_time[0]), run.final_state.copy(), int(run.impact_stop[0]))
+    if return_constraint:
+        return (*out, int(run.impact_constraint[0]))
+    return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -2201,7 +2351,10 @@ def steady_state(
         Largest period (in impacts) looked for.
     tol : float
         Periodicity tolerance on the impact phase (rad) and on the impact states (relative
-        to the largest magnitude of each).
+        to the largest magnitude of each). The side hit and, for a system with several
+        constraints, the constraint hit must repeat too (a period is a repeating sequence
+        of (constraint, side, phase, state); a simultaneous impact counts one row per
+        constraint, as in the impact log).
     dense_dt : float, optional
         Dense sampling of the recorded window.
     stick_velocity : float
@@ -2235,6 +2388,10 @@ def steady_state(
     phase = rec.impact_phase
     feats = np.column_stack([rec.impact_position, rec.impact_velocity_after,
                              rec.impact_stop.astype(float)])
+    if model.system.n_constraints > 1:
+        # Which constraint is hit is part of the sequence (scaled by the largest index, so
+        # a different constraint is a mismatch ≥ 1/(k − 1) ≫ tol).
+        feats = np.column_stack([feats, rec.impact_constraint.astype(float)])
     # Relative to each quantity's magnitude (a range would be zero for period one).
     scale = np.max(np.abs(feats), axis=0)
     scale = np.where(scale > 0, scale, 1.0)

@@ -10,6 +10,7 @@ engine (:mod:`tunedimpact.engine.flight`) compiles it into its flight records.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -91,7 +92,7 @@ class Constraint:
         set_(self, "upper", hi)
         set_(self, "restitution", e)
 
-    @property
+    @functools.cached_property
     def coordinate(self) -> int:
         """j if c = e_j (a stop on one coordinate, as in the paper), else −1."""
         nz = np.flatnonzero(self.normal)
