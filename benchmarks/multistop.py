@@ -5,7 +5,7 @@ The system is a ring of N blade–absorber sectors (the paper's blade with its a
 κ (x_j's equation gets κ(2x_j − x_{j−1} − x_{j+1})), and blade j forced by
 f cos(nστ − 2πnj/N) (engine order n = 3: a travelling wave). That is 2N degrees of freedom
 and k = N constraints |y_j| ≤ 1. The baseline integrates the same equations with DOP853
-(rtol 1e-10, atol 1e-12), one terminal event per stop (2N events) plus an event on every
+(rtol = atol = 1e-12), one terminal event per stop (2N events) plus an event on every
 gap velocity ẏ_j = 0 (the apex safeguard, so that a near-graze is not stepped over),
 restarted after each impact with the same impact law.
 
@@ -65,7 +65,7 @@ def ring(n_sectors: int, sigma: float = SIGMA, coupling: float = COUPLING) -> Li
                         constraints=cons, force_phase=phase if n_sectors > 1 else None)
 
 
-def baseline(system: LinearSystem, s0, n_impacts: int, rtol=1e-10, atol=1e-12):
+def baseline(system: LinearSystem, s0, n_impacts: int, rtol=1e-12, atol=1e-12):
     """solve_ivp DOP853 with one terminal event per stop and the apex safeguard.
 
     This is the slow reference of the tests (``tests/_multistop_reference.py``: one terminal
