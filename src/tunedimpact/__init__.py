@@ -7,6 +7,7 @@ stores, executors) → presentation (``figures``, ``cli``, ``reproduce``); arrow
 """
 
 from . import structures as structures
+from .analysis import cyclic as cyclic
 from .analysis import structural_linear as structural_linear
 from .analysis import structural_orbits as structural_orbits
 from .analysis.linear import campbell as campbell
@@ -51,9 +52,11 @@ from .structures import Absorber as Absorber
 from .structures import Constraint as Constraint
 from .structures import EngineOrderForcing as EngineOrderForcing
 from .structures import LinearSystem as LinearSystem
+from .structures import Mistuning as Mistuning
 from .structures import Stops as Stops
 from .structures import Structure as Structure
 from .structures import TuningFamily as TuningFamily
+from .structures import bladed_disk as bladed_disk
 from .structures import impact_oscillator as impact_oscillator
 from .structures import multi_absorber_blade as multi_absorber_blade
 from .structures import multi_absorber_tuning as multi_absorber_tuning
@@ -177,6 +180,9 @@ __all__ = [
     "multi_absorber_tuning",
     "paper_blade",
     "paper_blade_tuning",
+    "cyclic",
+    "Mistuning",
+    "bladed_disk",
 ]
 
 # Registers the analyses of tunedimpact.analysis with the study engine, which never imports

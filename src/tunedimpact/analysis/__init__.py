@@ -1,4 +1,5 @@
-"""Analyses of a structure: linear response, periodic orbits, sweeps and peak response.
+"""Analyses of a structure: linear response, periodic orbits, continuation, sweeps and peak
+response.
 
 Each module takes the paper's :class:`~tunedimpact.structures.parameters.Parameters` or a
 :class:`~tunedimpact.structures.Structure` and calls the engine below it. The study engine

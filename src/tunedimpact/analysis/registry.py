@@ -7,7 +7,9 @@ the package ``__init__``, adds the analyses of this folder to it: ``peak_respons
 :class:`~tunedimpact.studies.study.SpecError` naming the key), the outputs per point, the
 compute function and its extra coordinates. ``peak_response`` and ``symmetric_orbit`` also
 run on any structure with symmetric two-sided stops (a spec's ``[structure]`` table), their
-outputs labelled by its coordinates (``peak_<name>``, "peak |theta|", its units). The
+outputs labelled by its coordinates (``peak_<name>``, "peak |theta|", its units);
+``peak_response`` with ``method = "simulation"`` also on a structure with stops on several
+coordinates (``builder = "multi_absorber_blade"`` with two or more absorbers). The
 functions live at module level so that Dask workers unpickle them by their module path.
 """
 
@@ -32,6 +34,9 @@ from .sweeps import (
     peak_response,
 )
 
+#: peak_response's default impact cap per forcing period (per constrained coordinate here).
+_IMPACTS_PER_PERIOD = 100
+
 
 def _study_sweep_sigma(sweep: dict) -> np.ndarray:
     sig = np.asarray(sweep["sigma"], dtype=float)
@@ -55,29 +60,30 @@ def _peak_check(sweep: dict, options: dict) -> None:
             raise SpecError(f"options.{key}", options[key], f"an integer in [{lo}, {MAX_PERIODS}]")
 
 
-def _read_coordinate(structure) -> tuple[str, str, str]:
+def _read_coordinate(structure, method: str = "orbits") -> tuple[str, str, str]:
     """(name, unit, "what is held") of the coordinate a structure's peak response reads:
     the paper's x in ψ₀ with the absorber locked, or for another structure its first
-    coordinate without stops (else the constrained one), with the constrained one held."""
+    coordinate without stops (else the constrained one), with the constrained ones held.
+    The orbit method needs one constrained coordinate with symmetric stops; the simulation
+    method takes any number of them (several absorbers on one blade)."""
     if structure is None:
         return "x", "psi0", "the absorber locked"
-    from .structural_orbits import check_symmetric
-
     try:
-        check_symmetric(structure)
+        _cases, k = _peak_cases([structure], None, method)
     except ParameterError as exc:
+        if exc.field == "method":
+            raise SpecError("options.method", method, exc.allowed) from None
         raise SpecError("structure", structure.title or "<structure>",
                         f"one constrained coordinate with symmetric two-sided stops for this "
                         f"analysis ({exc})", problem="does not fit") from None
-    _cases, k = _peak_cases([structure], None)
-    held = f"{structure.names[structure.constrained[0]]} held at 0"
+    held = ", ".join(structure.names[j] for j in structure.constrained) + " held at 0"
     return structure.names[k], structure.units[k], held
 
 
 def _peak_outputs(sweep: dict, options: dict, structure=None) -> dict:
     _peak_check(sweep, options)
     nf = len(sweep["force"])
-    x, unit, held = _read_coordinate(structure)
+    x, unit, held = _read_coordinate(structure, options["method"])
 
     def a(ln: str) -> dict:
         return cf_attrs(ln, unit)
@@ -112,10 +118,14 @@ def _peak_outputs(sweep: dict, options: dict, structure=None) -> dict:
 
 
 def _peak_compute(p: Parameters | Structure, sigma, sweep: dict, options: dict) -> dict:
+    # The impact log has one row per constraint (a simultaneous impact of two absorbers is
+    # two), so the chatter guard is peak_response's default per constrained coordinate.
+    stops = len(p.stops) if isinstance(p, Structure) else 1
     ds = peak_response(p, sweep["force"], _study_sweep_sigma(sweep), options["method"],
                        locked_damping=options["locked_damping"],
                        transient_periods=options["transient_periods"],
-                       record_periods=options["record_periods"])
+                       record_periods=options["record_periods"],
+                       impacts_per_period=_IMPACTS_PER_PERIOD * max(stops, 1))
     return {k: ds[k].values for k in _peak_outputs(sweep, options)}
 
 

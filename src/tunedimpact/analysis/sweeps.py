@@ -71,6 +71,13 @@ The dwell rule uses the smallest modal damping ratio. The paper's blade read at 
 closed-form route above (the same numbers as before structures; the structure route agrees
 with it to 3e-14 on the Fig. 11 grid).
 
+The simulated sweeps also take a structure with stops on several coordinates (the blade with
+several absorbers of :func:`~tunedimpact.structures.multi_absorber_blade`: one engine
+constraint per absorber): each sweep starts on the linear steady state if every constrained
+coordinate fits inside its stops, else at rest, and the locked reference holds all of them
+at 0. The orbit method, whose candidates are the symmetric orbits of one constrained
+coordinate, refuses such a structure.
+
 Bifurcation diagrams
 --------------------
 :func:`bifurcation_diagram` sweeps σ up and/or down (state carried), discards
@@ -306,12 +313,11 @@ def _initial_state(p: Any, sigma: float) -> np.ndarray:
     else at rest in the middle (the impacts then drive it to an attractor)."""
     from .linear import complex_amplitudes
 
-    if not isinstance(p, Parameters):  # a structure: z = Re(Z e^{iωτ}) inside its stops
+    if not isinstance(p, Parameters):  # a structure: z = Re(Z e^{iωτ}) inside all its stops
         from .structural_linear import complex_amplitudes as structure_amplitudes
 
-        stop = p.stops[0]
         z = np.asarray(structure_amplitudes(p, sigma)).reshape(-1)
-        if abs(z[stop.coordinate]) < stop.gap:
+        if all(abs(z[stop.coordinate]) < stop.gap for stop in p.stops):
             return np.concatenate([z.real, -p.forcing.order * sigma * z.imag])
         return np.zeros(2 * p.ndof)
 
@@ -455,15 +461,16 @@ def _structure_case_coords(cases: list[Any]) -> dict:
             for k in keys}
 
 
-def _peak_cases(raw: list[Any], coordinate: Any) -> tuple[list[Any], int | None]:
+def _peak_cases(raw: list[Any], coordinate: Any, method: str = "orbits"
+                ) -> tuple[list[Any], int | None]:
     """The cases of :func:`peak_response` and the read coordinate (None: the paper's x).
 
     The paper's route (its closed-form orbits, numbers as before structures) takes
-    Parameters and paper_blade structures read at x; anything else is a structure with
-    symmetric stops read at ``coordinate``.
+    Parameters and paper_blade structures read at x; anything else is a structure read at
+    ``coordinate``: with symmetric stops on one coordinate for the orbits, with stops on
+    any number of coordinates for the simulated sweeps (:func:`_check_peak_structure`).
     """
     from ..structures import Structure, paper_blade, paper_parameters
-    from .structural_orbits import check_symmetric
 
     for c in raw:
         if not isinstance(c, Parameters | Structure):
@@ -485,7 +492,7 @@ def _peak_cases(raw: list[Any], coordinate: Any) -> tuple[list[Any], int | None]
                                      "mix") from None
     cases = [paper_blade(c) if isinstance(c, Parameters) else _fresh_attrs(c) for c in raw]
     for c in cases:
-        check_symmetric(c)
+        _check_peak_structure(c, method)
         if c.names != cases[0].names or c.units != cases[0].units:
             raise ParameterError("params", c.title or "<untitled>",
                                  f"structures with the same coordinates {cases[0].names}")
@@ -504,6 +511,33 @@ def _peak_cases(raw: list[Any], coordinate: Any) -> tuple[list[Any], int | None]
         raise ParameterError("coordinate", coordinate,
                              f"a coordinate name or an index in [0, {first.ndof})")
     return cases, int(coordinate)
+
+
+def _check_peak_structure(structure: Any, method: str) -> None:
+    """Refuse a structure the peak response of ``method`` cannot read, naming the field.
+
+    The orbit candidates are the symmetric orbits, which need exactly one constrained
+    coordinate between symmetric stops; the simulated sweeps fly any structure with at
+    least one stop (several absorbers: one engine constraint per :class:`Stops`).
+    """
+    from .structural_orbits import check_symmetric
+
+    if method != "simulation":
+        if len(structure.stops) > 1:
+            raise ParameterError(
+                "method", method, "'simulation' for a structure with "
+                f"{len(structure.stops)} constrained coordinates (the symmetric orbits of "
+                "method 'orbits' need exactly one)")
+        check_symmetric(structure)
+        return
+    if not structure.stops:
+        raise ParameterError("stops", "<no constrained coordinate>",
+                             "at least one Stops for a simulated peak response")
+
+
+def _held_names(structure: Any) -> str:
+    """The constrained coordinates' names, comma-separated (one name for one stop)."""
+    return ", ".join(structure.names[j] for j in structure.constrained)
 
 
 def _fresh_attrs(structure: Any) -> Any:
@@ -718,8 +752,12 @@ def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: in
 
     Parameters
     ----------
-    params : Parameters
-        The system (its damping ζ₁ sets the cluster width).
+    params : Parameters or Structure
+        The system (its damping ζ₁ sets the cluster width). A structure (e.g. the blade
+        with several absorbers of :func:`~tunedimpact.structures.multi_absorber_blade`):
+        the resonances are those of its free coordinates with every constrained one held at
+        0 and of the whole structure (:func:`~tunedimpact.analysis.structural_linear.resonance_speeds`),
+        the width from its smallest modal damping ratio.
     sigma_min, sigma_max : float
         Speed range, 0 < σ_min < σ_max.
     points : int
@@ -739,10 +777,12 @@ def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: in
     >>> g.size, bool(np.diff(g).min() < 1e-4)
     (106, True)
     """
+    from ..structures import Structure
     from .linear import locked_resonance_speeds, resonance_speeds
 
-    if not isinstance(params, Parameters):
-        raise ParameterError("params", type(params).__name__, "a Parameters")
+    if not isinstance(params, Parameters | Structure):
+        raise ParameterError("params", type(params).__name__, "a Parameters or a Structure",
+                             problem="has the wrong type")
     lo = check_range("sigma_min", sigma_min, 0.0, lo_open=True)
     hi = check_range("sigma_max", sigma_max, 0.0, lo_open=True)
     if not hi > lo:
@@ -751,10 +791,14 @@ def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: in
     m = _check_int("cluster_points", cluster_points, 0)
     uniform = np.linspace(lo, hi, n)
     parts = [uniform]
-    res = np.concatenate([locked_resonance_speeds(params, lo, hi),
-                          resonance_speeds(params, lo, hi)])
+    if isinstance(params, Structure):
+        res, zeta1 = _structure_resonances(params, lo, hi), _damping_info(params)[0]
+    else:
+        res = np.concatenate([locked_resonance_speeds(params, lo, hi),
+                              resonance_speeds(params, lo, hi)])
+        zeta1 = params.damping[0]
     for sr in res:
-        w = max(params.damping[0], LOCKED_DAMPING) * sr
+        w = max(zeta1, LOCKED_DAMPING) * sr
         # No point exactly on a resonance: undamped, the held absorber's flight would be
         # resonant there (refused by the simulator). A uniform point that close (e.g. the
         # middle of a range centred on it) moves w/8 up, onto the cluster's first point.
@@ -766,6 +810,19 @@ def peak_grid(params: Parameters, sigma_min: float, sigma_max: float, points: in
     # Drop near-duplicates (a cluster point on a uniform one) that would make a zero step.
     keep = np.concatenate([[True], np.diff(grid) > 1e-9 * hi])
     return grid[keep]
+
+
+def _structure_resonances(st: Any, lo: float, hi: float) -> np.ndarray:
+    """Resonance speeds in (lo, hi] of a structure with its constrained coordinates held
+    at 0 (the locked reference) and of the whole structure."""
+    from .structural_linear import _speeds_squared
+    from .structural_linear import resonance_speeds as structure_resonances
+
+    fr = np.ix_(st.free, st.free)
+    n = st.forcing.order
+    locked = np.sqrt(_speeds_squared(st.stiffness0[fr], (st.stiffness1 - n * n * st.mass)[fr]))
+    locked = locked[(locked > lo) & (locked <= hi)]
+    return np.concatenate([locked, structure_resonances(st, lo, hi)])
 
 
 def peak_response(
@@ -796,11 +853,12 @@ def peak_response(
         (:func:`tunedimpact.structures.paper_blade`) read at x gives the numbers of its
         parameters (:func:`tunedimpact.structures.paper_parameters`). Any other structure
         needs one constrained coordinate j with symmetric two-sided stops ±b
-        (:func:`tunedimpact.analysis.structural_orbits.check_symmetric`); its forcing
-        amplitude is ignored, the forces are its amplitudes a, and the linear response counts
-        where a|Z_j| ≤ b. A sequence (e.g. the eleven Fig. 11 curves) adds a ``case``
-        dimension and runs all cases' tasks on one executor (all of the paper's blade, or
-        all structures with the same coordinates).
+        (:func:`tunedimpact.analysis.structural_orbits.check_symmetric`), or, for
+        ``method="simulation"`` only, stops on any number of coordinates (several
+        absorbers); its forcing amplitude is ignored, the forces are its amplitudes a, and
+        the linear response counts where a|Z_j| ≤ b. A sequence (e.g. the eleven Fig. 11
+        curves) adds a ``case`` dimension and runs all cases' tasks on one executor (all of
+        the paper's blade, or all structures with the same coordinates).
     forces : array_like
         Force levels f ≥ 0 (dimensionless, f = FL/(K_t ψ₀)), one-dimensional.
     sigma : array_like
@@ -898,12 +956,12 @@ def peak_response(
         raw = [params]  # not a sequence: refused below as the wrong type
     if not raw:
         raise ParameterError("params", params, "a Parameters or a non-empty sequence of them")
-    cases, read = _peak_cases(raw, coordinate)
+    if method not in PEAK_METHODS:
+        raise ParameterError("method", method, f"one of {PEAK_METHODS}")
+    cases, read = _peak_cases(raw, coordinate, method)
     general = read is not None
     fs = _check_forces(forces)
     sig = _check_grid(sigma)
-    if method not in PEAK_METHODS:
-        raise ParameterError("method", method, f"one of {PEAK_METHODS}")
     zeta = check_range("locked_damping", locked_damping, 0.0, 1.0, hi_open=True)
     tr = _check_int("transient_periods", transient_periods, 1)
     rec = _check_int("record_periods", record_periods, 1)
@@ -962,7 +1020,7 @@ def peak_response(
     if general:
         st0 = cases[0]
         x, unit = st0.names[read], st0.units[read]
-        held = f"{st0.names[st0.constrained[0]]} held at 0"
+        held = f"{_held_names(st0)} held at 0"
         f_text, f_cr = "forcing amplitude a", "a <= a_cr"
     else:
         x, unit, held = "x", "psi0", "the absorber locked"
@@ -1024,7 +1082,7 @@ def peak_response(
         attrs = {k: v for k, v in cases[0].attrs.items()
                  if isinstance(v, str | int | float) and not isinstance(v, bool)}
         attrs.update(coordinate=x, coordinate_label=cases[0].label(read),
-                     constrained_coordinate=cases[0].names[cases[0].constrained[0]])
+                     constrained_coordinate=_held_names(cases[0]))
         title = f"Peak response of {x} vs forcing amplitude: {cases[0].title or 'structure'}"
     else:
         attrs = {k: v for k, v in cases[0].to_attrs().items() if k != "force"}

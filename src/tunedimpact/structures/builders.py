@@ -20,6 +20,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from ._structure import Stops, Structure
+from .flexible_blade import (
+    FORCE_DISTRIBUTIONS,
+    PLANES,
+    BeamAbsorber,
+    flexible_blade,
+    tapered,
+)
 from .impact_oscillator import impact_oscillator
 from .multi_absorber import multi_absorber_blade
 from .paper_blade import paper_blade
@@ -462,8 +469,114 @@ register_builder(StructureBuilder(
     "yᵢ = ±gapᵢ)",
 ))
 
-# A later builder (a flexible blade, a bladed disk) is registered here: one
+
+
+def _whole(values: dict[str, Any], key: str) -> int:
+    v = values[key]
+    if not float(v).is_integer():
+        raise ParameterError(key, v, "a whole number", problem="is not valid")
+    return int(v)
+
+
+def _flexible(values: dict[str, Any]) -> Structure:
+    m_prof, e_prof = (None, None) if values["taper"] == 1.0 else tapered(values["taper"])
+    absorber = BeamAbsorber(mass_ratio=values["mass_ratio"], station=values["station"],
+                            tuning=values["tuning"], gap=values["gap"],
+                            restitution=values["restitution"])
+    return flexible_blade(_whole(values, "n_modes"), n_elements=_whole(values, "n_elements"),
+                          delta=values["delta"], plane=values["plane"], absorber=absorber,
+                          order=values["order"], force=values["force"],
+                          force_distribution=values["force_distribution"],
+                          damping=values["damping"], mass_profile=m_prof,
+                          stiffness_profile=e_prof)
+
+
+register_builder(StructureBuilder(
+    "flexible_blade", _flexible,
+    (
+        BuilderParameter("n_modes", 4, 1, 40, description="blade modes kept m"),
+        BuilderParameter("n_elements", 24, 2, 2000, description="Hermite beam elements"),
+        BuilderParameter("delta", 0.67, 0.0, _BIG, description="hub ratio δ = R/L"),
+        BuilderParameter("plane", "in_plane", kind="choice", choices=PLANES,
+                         description="bending plane"),
+        BuilderParameter("mass_ratio", 0.024, _SMALL, _BIG,
+                         description="mass ratio μ = m_a/m₁ (first-mode modal mass)"),
+        BuilderParameter("station", 0.84, 0.0, 1.0, lo_open=True,
+                         description="absorber pivot station α = r_a/L"),
+        BuilderParameter("tuning", 3.007, _SMALL, _BIG, description="absorber tuning order ñ"),
+        BuilderParameter("gap", 1.0, _SMALL, _BIG, description="rattle space (stops y = ±gap)"),
+        BuilderParameter("restitution", 0.8, 0.0, 1.0,
+                         description="coefficient of restitution e"),
+        BuilderParameter("order", 3.0, _SMALL, _BIG, fractions=True,
+                         description="engine order n"),
+        BuilderParameter("force", 0.005, 0.0, _BIG,
+                         description="force amplitude f = F₀L/(k_ref ψ₀)"),
+        BuilderParameter("force_distribution", "tip", kind="choice",
+                         choices=FORCE_DISTRIBUTIONS, description="where the force acts"),
+        BuilderParameter("damping", 0.0, 0.0, 1.0, hi_open=True,
+                         description="modal damping ratio of every mode"),
+        BuilderParameter("taper", 1.0, 0.0, 10.0, lo_open=True,
+                         description="thickness ratio tip/root (1: uniform)"),
+    ),
+    "a rotating cantilever beam (Hermite elements, m modes) with a pendulum absorber "
+    "(coordinates x1 … xm, y in ψ₀; stops y = ±gap)",
+))
+
+# Each further builder is registered here: one
 # register_builder(StructureBuilder(name, build, parameters, description)) call, with build
 # taking the dict of its parameter values.
+
+_MISTUNED = ("stiffness", "tuning", "mass_ratio", "restitution", "gap")
+
+
+def _disk(values: dict[str, Any]) -> Structure:
+    from .bladed_disk import Mistuning, bladed_disk
+
+    kw = dict(values)
+    n = kw.pop("n_blades")
+    if not float(n).is_integer():
+        raise ParameterError("n_blades", n, "an integer in [1, 512]")
+    n = int(n)
+    coupling, wave = kw.pop("coupling"), kw.pop("wave")
+    dist = kw.pop("mistuning_distribution")
+    seed = kw.pop("mistuning_seed")
+    levels = {f: kw.pop(f"mistuning_{f}") for f in _MISTUNED}
+    if dist == "none":
+        given = [f for f, v in levels.items() if v]
+        if given:
+            raise ParameterError(f"mistuning_{given[0]}", levels[given[0]],
+                                 "0 unless mistuning_distribution is normal, uniform or "
+                                 "alternating")
+        mis = None
+    elif dist == "alternating":
+        mis = Mistuning.alternating(n, **{f: v for f, v in levels.items() if v})
+    else:
+        if not float(seed).is_integer():
+            raise ParameterError("mistuning_seed", seed, "an integer ≥ 0")
+        mis = Mistuning.random(n, **levels, distribution=dist, seed=int(seed))
+    return bladed_disk(paper_parameters_from(kw), n, coupling, mis, wave=wave)
+
+
+register_builder(StructureBuilder(
+    "bladed_disk", _disk,
+    BUILDERS["paper_blade"].parameters + (
+        BuilderParameter("n_blades", 12.0, 1.0, 512.0, description="number of blades N"),
+        BuilderParameter("coupling", 0.05, 0.0, _BIG,
+                         description="blade-to-blade coupling κ (over the blade spring)"),
+        BuilderParameter("wave", "backward", kind="choice", choices=("backward", "forward"),
+                         description="engine-order wave f cos(nστ ∓ 2πnj/N)"),
+        BuilderParameter("mistuning_distribution", "none", kind="choice",
+                         choices=("none", "normal", "uniform", "alternating"),
+                         description="how the per-blade deviations are made"),
+        BuilderParameter("mistuning_seed", 0.0, 0.0, 2.0**63 - 1,
+                         description="seed of the random deviations"),
+        *(BuilderParameter(f"mistuning_{f}", 0.0, 0.0, 1.0,
+                           description=f"mistuning level of {f.replace('_', ' ')} (standard "
+                                       "deviation, half-width or alternating amplitude)")
+          for f in _MISTUNED),
+    ),
+    "N blade–absorber sectors of the paper's blade coupled blade to blade (coordinates x_j, "
+    "y_j; stops y_j = ±1), engine-order travelling-wave forcing, optional mistuning",
+))
 
 del _D
