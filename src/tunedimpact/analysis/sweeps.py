@@ -1129,34 +1129,14 @@ def lyapunov_exponent(run: Any, warmup: float = 0.5) -> float:
         λ in 1/(forcing period T = 2π/(nσ)); NaN if the run has fewer than 3 impacts or
         contains sticking (the map then is not a smooth flight-and-impact product).
     """
-    from .orbits import saltation_matrix
+    from .orbits import impact_lyapunov_exponent
 
-    w = check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
+    check_range("warmup", warmup, 0.0, 1.0, hi_open=True)
     p, sigma = getattr(run, "parameters", None), getattr(run, "sigma", None)
     if p is None or sigma is None:
         raise ParameterError("run", type(run).__name__, "a Simulation of the paper's model")
-    k = run.n_impacts
-    if k < 3 or run.sticking_intervals.shape[0] > 0:
-        return math.nan
-    fm = run.model.flight  # the exact flight the run used
-    t = run.impact_time
-    s_before = np.concatenate([run.impact_position, run.impact_velocity_before], axis=1)
-    phi = fm.transition(np.diff(t))  # (k−1, 4, 4)
-    salt = saltation_matrix(fm, p, t[1:], s_before[1:])  # (k−1, 4, 4)
-    jac = salt @ phi
-    v = np.ones(4) / 2.0
-    acc = 0.0
-    start = min(int(w * (k - 1)), k - 2)
-    for i, j in enumerate(jac):
-        v = j @ v
-        nv = float(np.linalg.norm(v))
-        if not (nv > 0.0 and math.isfinite(nv)):
-            return math.nan
-        if i >= start:
-            acc += math.log(nv)
-        v /= nv
-    periods = (t[-1] - t[start]) * fm.omega / (2.0 * math.pi)
-    return acc / periods
+    # The paper's model is one system among all: the same product, the same number.
+    return impact_lyapunov_exponent(run, warmup)
 
 
 def _chatter(stops: np.ndarray) -> bool:

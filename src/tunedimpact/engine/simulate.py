@@ -696,7 +696,7 @@ def _gap(coord, c, i, z, n, off):
     return acc
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _snap(coord, c, u, i, s, n, value):
     """Put gap i exactly on ``value`` (along U_i; a coordinate stop is set directly)."""
     j = coord[i]
@@ -857,7 +857,7 @@ def _force_now(fh, fc, row, a, omega, t, r):
     return acc
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _far_from_stops(d, lam, p, omega, c, t, h, lo, hi):
     """True when the gap g (coefficients as for ``first_crossing_kernel``, referred to t)
     provably stays strictly between ``lo`` and ``hi`` on [t, t + h]:
