@@ -15,6 +15,7 @@ from ._app import UserError, app, fail
 # Subcommand modules register their commands on `app` at import time.
 from . import bifurcation as _bifurcation
 from . import continuation as _continuation
+from . import disk as _disk
 from . import figure as _figure
 from . import linear as _linear
 from . import orbits as _orbits
