@@ -138,5 +138,7 @@ def test_disk_mistuning_plot_and_table(tmp_path):
                               "0.02", "--samples", "4", "--absorbers", "locked", "--zeta",
                               "0.01", "--points", "60", "--plot", str(png)])
     assert code == 0, err
-    assert "Amplification factor" in out and "Whitehead" in out and f"wrote {png}" in out
+    # the console wraps long lines (a long temporary path) at its width
+    flat = out.replace("\n", "")
+    assert "Amplification factor" in out and "Whitehead" in out and f"wrote {png}" in flat
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
