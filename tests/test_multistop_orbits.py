@@ -369,3 +369,22 @@ def test_periodic_orbit_needs_the_constraint_sequence():
         periodic_orbit(sysm, 0.3, {**base, "constraints": orbit.constraints})
     with pytest.raises(ParameterError, match="constraint"):
         saltation_matrix(FlightModel.build(sysm), None, 0.0, orbit.states[0], 5)
+
+
+def test_paper_views_of_a_run_refuse_several_constraints():
+    # x / ẋ / ẏ mean the paper's blade and absorber: with two constraints they would read
+    # the last coordinate silently; they name the problem instead, and the dataset has none.
+    from tunedimpact import Constraint, LinearSystem, simulate
+    from tunedimpact.structures.parameters import ParameterError
+
+    sysm = LinearSystem(mass=np.eye(3), damping=0.02 * np.eye(3), stiffness=np.eye(3),
+                        force=[0.0, 1.0, 0.5], omega=0.9,
+                        constraints=[Constraint([0.0, 1.0, -1.0], -0.3, 0.3, 0.8),
+                                     Constraint([1.0, 0.0, 0.0], upper=0.4, restitution=0.8)])
+    run = simulate(sysm, initial_state=np.zeros(6), max_impacts=20)
+    assert run.n_impacts == 20
+    for name in ("x", "xdot_before", "xdot_after", "ydot_before", "ydot_after"):
+        with pytest.raises(ParameterError, match="single coordinate stop"):
+            getattr(run, name)
+    ds = run.to_dataset()
+    assert "x" not in ds and ds["impact_constraint"].shape == (20,)

@@ -1720,7 +1720,19 @@ class Simulation:
         return np.mod(sysm.omega * self.impact_time + sysm.phase, 2.0 * np.pi)
 
     def _other(self) -> int:
+        self._single_stop()
         return 0 if self.system.ndof == 1 or self.system.stop != 0 else 1
+
+    def _single_stop(self) -> int:
+        # The paper's named views (x, ẋ, ẏ) mean something only with one coordinate stop;
+        # otherwise they would silently read the last coordinate.
+        j = self.system.stop
+        if j < 0:
+            raise ParameterError(
+                "system", f"<{self.system.n_constraints} constraints>",
+                "a single coordinate stop for x/xdot/ydot (use impact_position, "
+                "impact_velocity_before/after and impact_constraint)")
+        return j
 
     @property
     def x(self) -> np.ndarray:
@@ -1740,12 +1752,12 @@ class Simulation:
     @property
     def ydot_before(self) -> np.ndarray:
         """Stop-coordinate (absorber) velocity just before each impact."""
-        return self.impact_velocity_before[:, self.system.stop]
+        return self.impact_velocity_before[:, self._single_stop()]
 
     @property
     def ydot_after(self) -> np.ndarray:
         """Stop-coordinate (absorber) velocity just after each impact."""
-        return self.impact_velocity_after[:, self.system.stop]
+        return self.impact_velocity_after[:, self._single_stop()]
 
     @property
     def segment_modes(self) -> np.ndarray:
@@ -1834,7 +1846,7 @@ class Simulation:
         sysm = self.system
         n = sysm.ndof
         single = sysm.n_constraints == 1 and sysm.stop >= 0
-        other = self._other()
+        other = self._other() if single else -1
         dl = "1"
         vars_: dict[str, Any] = {
             "impact_time": ("impact", self.impact_time,
