@@ -8,6 +8,7 @@ Each test sends a real signal to a real ``python -m tunedimpact`` subprocess.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import signal
@@ -240,10 +241,20 @@ def test_simulate_sigint_and_sigterm(tmp_path):
         assert list(tmp_path.iterdir()) == []  # no half-written file
 
 
+def figures_recorded(out: Path) -> set[str]:
+    """The figures the reproduce manifest in ``out`` records as finished."""
+    try:
+        return set(json.loads((out / ".tunedimpact-manifest.json").read_text())["figures"])
+    except (OSError, ValueError, KeyError):
+        return set()
+
+
 def test_reproduce_resumes_per_figure_and_writes_the_report_last(tmp_path):
     out = tmp_path / "rep"
     cmd = Command("reproduce", "--quick", "--out", out, cwd=tmp_path, umask=0o027)
-    cmd.wait_until(lambda: (out / "fig5.nc").exists(), timeout=120)
+    # figure 5 is finished when the manifest records it (after its last file), not when its
+    # first file appears (CI under load once signalled in between: 4 figures saved, not 5)
+    cmd.wait_until(lambda: "5" in figures_recorded(out), timeout=120)
     cmd.signal(signal.SIGINT)
     line = the_one_line(cmd, 130)
     m = re.match(r"interrupted: (\d+)/10 figures saved in (\S+) \(([\d, ]+)\), the report is "
