@@ -392,22 +392,6 @@ class HeldModel:
         """The stop value of the first held constraint (single-stop systems)."""
         return self.values[0]
 
-    def reduce(self, s) -> np.ndarray:
-        """Reduced state (q, q') of a full state (z, z') on the held stops."""
-        s = np.asarray(s, dtype=float)
-        n = self.system.ndof
-        if self.keep is not None:
-            return np.concatenate([s[..., self.keep], s[..., n + self.keep]], axis=-1)
-        return np.concatenate([s[..., :n] @ self.basis, s[..., n:] @ self.basis], axis=-1)
-
-    def expand(self, r) -> np.ndarray:
-        """Full state (z, z') of a reduced state (q, q')."""
-        r = np.asarray(r, dtype=float)
-        mm = self.basis.shape[1]
-        z = r[..., :mm] @ self.basis.T + self.offset
-        zd = r[..., mm:] @ self.basis.T
-        return np.concatenate([z, zd], axis=-1)
-
     def constraint_force(self, t0: float, s0_reduced, t) -> np.ndarray:
         """λ(τ) along the held motion from reduced state ``s0_reduced`` at τ₀; shape
         ``t.shape`` for one held constraint, ``t.shape + (|A|,)`` for several."""
