@@ -608,11 +608,15 @@ def _coeffs(vinv, harm, const, omega, t, s, half, w):
     """
     ph = np.exp(1j * omega * t)
     n2 = s.shape[0]
+    # s − s_p(t) once, not once per mode (the same values: the result is unchanged).
+    rel = np.empty(n2)
+    for i in range(n2):
+        rel[i] = s[i] - ((harm[i] * ph).real + const[i])
     for kh in range(half.shape[0]):
         k = half[kh]
         acc = 0j
         for i in range(n2):
-            acc += vinv[k, i] * (s[i] - ((harm[i] * ph).real + const[i]))
+            acc += vinv[k, i] * rel[i]
         w[k] = acc
 
 
