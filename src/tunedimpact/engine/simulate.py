@@ -1767,13 +1767,7 @@ class Simulation:
     def segment_modes(self) -> np.ndarray:
         """Per segment and constraint: 0 free, +1 held at the upper stop, −1 at the lower;
         shape (segments, k)."""
-        k = self.system.n_constraints
-        out = np.zeros((self.segment_held.shape[0], k), dtype=np.int8)
-        for pos in np.unique(self.segment_held[self.segment_held >= 0]):
-            active, sides = self.model._record_sides(int(pos))
-            rows = np.flatnonzero(self.segment_held == pos)
-            out[np.ix_(rows, active)] = sides
-        return out
+        return _segment_modes(self.model, self.segment_held)
 
     @property
     def sticking_intervals(self) -> np.ndarray:
@@ -2034,15 +2028,22 @@ def _check_time(name: str, value: Any, allow_inf: bool) -> float:
     return v
 
 
+def _segment_modes(model: HybridModel, held: np.ndarray) -> np.ndarray:
+    """Per segment (held-motion position, −1 free) and constraint: 0 free, ±1 held at the
+    upper / lower stop; shape (segments, k)."""
+    out = np.zeros((held.shape[0], model.system.n_constraints), dtype=np.int8)
+    for pos in np.unique(held[held >= 0]):
+        active, sides = model._record_sides(int(pos))
+        rows = np.flatnonzero(held == pos)
+        out[np.ix_(rows, active)] = sides
+    return out
+
+
 def _segment_mode(model: HybridModel, held: np.ndarray) -> np.ndarray:
     """0 free, the side (±1) when one constraint is held, 2 when several are."""
-    out = np.zeros(held.shape[0], dtype=np.int8)
-    if held.max(initial=-1) < 0:
-        return out
-    for pos in np.unique(held[held >= 0]):
-        _active, sides = model._record_sides(int(pos))
-        out[held == pos] = sides[0] if sides.shape[0] == 1 else 2
-    return out
+    modes = _segment_modes(model, held)
+    count = np.count_nonzero(modes, axis=1)
+    return np.where(count > 1, 2, modes.sum(axis=1, dtype=np.int64)).astype(np.int8)
 
 
 def _initial_departs(model: HybridModel, s: np.ndarray) -> np.ndarray:
