@@ -595,3 +595,25 @@ def test_unequal_restitution_energy_balance_and_when_it_can_increase():
             gains += 1
             assert np.any((big_p > 0) & (vm > 0))  # a separating gap took an impulse
     assert gains > 0
+
+
+def test_rebounds_below_the_gap_round_off_floor_end_in_holding():
+    """Two absorbers of μ/2 tuned 2.98/3.03 at f = 0.02, σ = 0.3423 (0.1 % damping), from rest:
+    after ~620 periods one absorber is pressed onto its stop (gap acceleration ≈ 6) and its
+    chatter reaches rebound speeds of 2–9e-6 — above the default stick_velocity 1e-6, but with
+    apex heights v²/2a below the gap's round-off floor (~5e-12). Without the round-off rule it
+    went on at those speeds (1.5e4 impacts per period, the run hit any impact cap); with it the
+    chatter ends in holding and every period keeps a few hundred impacts."""
+    from tunedimpact.structures import Absorber, multi_absorber_blade
+
+    two = multi_absorber_blade([Absorber(0.012, 2.98, alpha=0.84, restitution=0.8),
+                                Absorber(0.012, 3.03, alpha=0.84, restitution=0.8)],
+                               force=0.02, damping=0.001)
+    sysm = two.at(0.3423)
+    period = 2 * np.pi / sysm.omega
+    run = simulate(sysm, initial_state=np.zeros(6), t_end=700 * period, max_impacts=2_000_000)
+    assert run.status.successful, run.message
+    per_period = np.bincount(np.floor(run.impact_time / period).astype(int))
+    assert per_period.max() < 1500, per_period.max()
+    # the sequences did end in holding on a stop
+    assert np.count_nonzero(np.any(run.segment_modes != 0, axis=1)) > 100

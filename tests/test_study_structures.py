@@ -126,7 +126,9 @@ def test_design_file_names_its_structure(tmp_path):
 def test_design_file_with_unknown_structure_is_refused(tmp_path, value):
     f = tmp_path / "d.toml"
     f.write_text(f"structure = {value}\n" + _PARAMS)
-    with pytest.raises(ParameterError, match=r"^structure = .* must be one of paper_blade"):
+    # the structures a design file describes (flexible_blade and paper_blade today)
+    with pytest.raises(ParameterError,
+                       match=r"^structure = .* must be one of flexible_blade, paper_blade"):
         load_design(f)
     code, _out, err = run_cli(["linear", "--design", str(f)])
     assert code == 2 and err.count("\n") == 1 and "structure = " in err

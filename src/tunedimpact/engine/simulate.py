@@ -642,6 +642,44 @@ def _modal_sum(row, half, half_w, w, d):
         d[k] = half_w[k] * row[half[k]] * w[half[k]]
 
 
+# Rebound speeds above this are never below the round-off floor of the gap (the floor is at
+# most ~1e-10 and the gap acceleration ~1e3 in the package's dimensionless units), so the
+# modal test below is skipped for them.
+_UNRESOLVED_SPEED = 1e-3
+
+
+@nb.njit(cache=True)
+def _apex_unresolved(lam, vinv, harm, const, omega, t, s, half, half_w, row, gh, gc, side, v,
+                     w):
+    """True when a rebound at gap speed ``v`` off stop ``side`` rises less than the round-off
+    floor of the gap before the flight (through (t, s)) turns it back onto the stop.
+
+    The apex height is v²/2a with a = side·g'' the gap's acceleration into the stop; the
+    floor is the crossing search's (1e-13 + 8e-16·Σ|terms| + 4.5e-16·|t|·Σ|λ·terms|). Such a
+    flight cannot be resolved: its next impact is decided by round-off, and the chatter it
+    starts goes on at speeds √(2a·floor) without decaying (seen at 2–9e-6, above the default
+    ``stick_velocity``, for 10⁴–10⁵ impacts per period). It is treated as a rebound too
+    slow to fly: held if the stop forces hold it.
+    """
+    if v > _UNRESOLVED_SPEED:
+        return False
+    _coeffs(vinv, harm, const, omega, t, s, half, w)
+    zp = gh * np.exp(1j * omega * t)
+    g2 = -omega * omega * zp.real
+    m1 = abs(gh) * omega
+    mag = abs(gh) + abs(gc)
+    for kh in range(half.shape[0]):
+        k = half[kh]
+        d = half_w[kh] * row[k] * w[k]
+        lk = lam[k]
+        g2 += (lk * lk * d).real
+        m1 += abs(lk) * abs(d)
+        mag += abs(d)
+    push = side * g2
+    floor = 1e-13 + 8e-16 * mag + 4.5e-16 * abs(t) * m1
+    return push > 0.0 and v * v <= 2.0 * push * floor
+
+
 @nb.njit(cache=True)
 def _reduce(by_coordinate, keep, basis, s, n, r):
     """Reduced state r = (q, q') of the full state s on the held stops (a held record's
@@ -1032,6 +1070,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
     for q in range(nh):
         lam_h[q] = lam[half[q]]
     wr = np.empty(n2, np.complex128)
+    w3 = np.empty(n2, np.complex128)
     lam_rh = np.empty(n2, np.complex128)
     r = np.empty(n2)
     r2 = np.empty(n2)
@@ -1242,7 +1281,10 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
             n_slow = 0
             for a in range(n_hit):
                 i = imp[a]
-                if abs(_gap(coord, nrm, i, s2, n, n)) <= stick_velocity:
+                vr = abs(_gap(coord, nrm, i, s2, n, n))
+                if vr <= stick_velocity or _apex_unresolved(
+                        lam, vinv, harm, const, omega, tc, s2, half, half_w, g_mod[i],
+                        g_harm[i], g_const[i], part_side[a], vr, w3):
                     part[n_slow] = i
                     part_sd[n_slow] = part_side[a]
                     vals[n_slow] = hi_[i] if part_side[a] == 1 else lo_[i]
@@ -1508,7 +1550,14 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                         new_modes[i] = 0
             for a in range(n_hit):
                 i = imp[a]
-                if abs(_gap(coord, nrm, i, s2, n, n)) <= stick_velocity:
+                vr = abs(_gap(coord, nrm, i, s2, n, n))
+                slow = vr <= stick_velocity
+                if not slow and vr <= _UNRESOLVED_SPEED and m2 > 0:
+                    _reduce(h_bycoord, h_keep, h_basis, s2, n, r2[:m2])
+                    slow = _apex_unresolved(lam_r, vi_r, s_r, sc, omega, tc, r2[:m2], half_r,
+                                            half_rw, h_gmod[i], h_gharm[i], h_gconst[i],
+                                            part_side[a], vr, w3)
+                if slow:
                     new_modes[i] = np.int8(part_side[a])
                     n_slow += 1
             nxt = _lookup(index, new_modes, k, need)
