@@ -7,8 +7,8 @@ For each case and force f, :func:`tunedimpact.analysis.sweeps.peak_response` wit
 ``method="simulation"`` sweeps σ up and down over σ_locked ± 5 % = [0.3252, 0.3595] on a
 :func:`~tunedimpact.analysis.sweeps.peak_grid` (uniform points plus clusters at the locked
 blade's resonance and any coupled resonance in the range), 800 transient + 200 recorded
-forcing periods per speed (impact cap ``--cap`` = 400 per period per absorber; the split
-pairs at f = 0.02 need the sticking threshold ``--stick 1e-5``, see the docs), and reads the
+forcing periods per speed (impact cap ``--cap`` = 400 per period per absorber; ``--stick`` sets the
+sticking threshold, default the engine's 1e-6), and reads the
 peak |x| (units of ψ₀). The convergence check repeats every case on the grid with twice the
 points (uniform and clusters).
 
@@ -19,7 +19,7 @@ Results are in docs/theory.md ("Several absorbers on one blade: peak response").
 Usage::
 
     python benchmarks/multi_absorber_peak.py [--forces 0.001 0.002 0.005 0.01 0.02]
-                                             [--cases NAME ...] [--cap 400] [--stick 1e-5]
+                                             [--cases NAME ...] [--cap 400] [--stick 1e-6]
                                              [--no-refine] [--unequal] [--json out.json]
 """
 

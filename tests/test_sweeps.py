@@ -102,10 +102,12 @@ def test_simulated_peak_is_locked_blade_resonance():
 
 
 def test_panel_b_paper_reading_overestimates_for_small_mass():
-    # μ = 0.006 (panel b): measured periodic/sim = 1.4-3.7, physical/sim = 0.08-0.15.
+    # μ = 0.006 (panel b): measured periodic/sim = 1.14-1.38, physical/sim = 0.02-0.15 (before
+    # the engine held rebounds below the gap's round-off floor, unresolved chatter cut the
+    # records for f ≥ 0.006 short and the ratios read 1.4-3.7 against those lower bounds).
     orb, sim = _pair(mass_ratio=0.006)
     per, phys = _ratios(orb, sim)
-    assert np.all((per > 1.2) & (per < 4.5)), per
+    assert np.all((per > 1.05) & (per < 4.5)), per
     assert np.all(phys < 0.25), phys
 
 
@@ -121,18 +123,17 @@ def test_panel_c_undertuned_orbits_miss_the_simulated_peak():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("kw", "lo", "hi"),
-    [({"restitution": 0.9}, 0.35, 0.85), ({"restitution": 0.7}, 0.15, 0.65),
-     ({"restitution": 0.3}, 0.02, 0.45), ({"tuning": 3.28}, 0.2, 0.9), ({}, 0.2, 0.85),
-     ({"mass_ratio": 0.018}, 0.4, 0.95), ({"mass_ratio": 0.012}, 0.35, 1.8)],
+    [({"restitution": 0.9}, 0.35, 0.85), ({"restitution": 0.7}, 0.08, 0.65),
+     ({"restitution": 0.3}, 0.02, 0.45), ({"tuning": 3.28}, 0.02, 0.6), ({}, 0.12, 0.7),
+     ({"mass_ratio": 0.018}, 0.3, 0.9), ({"mass_ratio": 0.012}, 0.25, 0.8)],
 )
 def test_every_fig11_curve_against_simulation(kw, lo, hi):
     # Measured periodic/sim over f = 0.004-0.02 (61 σ, 600 + 200 periods): e = 0.9
-    # 0.50-0.64, e = 0.7 0.24-0.45, e = 0.3 0.043-0.33, ñ = 3.28 0.31-0.68, e = 0.8
-    # 0.34-0.65, μ = 0.018 0.59-0.71, μ = 0.012 0.54-1.38. For μ = 0.024 the σ grid has a
-    # point 3e-6 from the locked blade's resonance, where the undamped simulated peak grows
-    # with the dwell time (not converged), so the paper's reading is a lower estimate there
-    # (hi < 1); at μ = 0.012-0.018 the nearest point is 0.6-3e-4 away and the peaks are
-    # smaller. Physical/sim measured <= 0.43 everywhere.
+    # 0.48-0.62, e = 0.7 0.14-0.43, e = 0.3 0.04-0.33, ñ = 3.28 0.05-0.37, e = 0.8
+    # 0.23-0.43, μ = 0.018 0.44-0.67, μ = 0.012 0.42-0.54 (docs/theory.md, "Measured: orbit
+    # readings against the simulated peak"). The undamped simulated peak near the locked
+    # blade's resonance grows with the dwell time (not converged), so the paper's reading is a
+    # lower estimate there (hi < 1) for μ ≥ 0.012. Physical/sim measured <= 0.43 everywhere.
     orb, sim = _pair(**kw)
     per, phys = _ratios(orb, sim)
     assert np.all((per > lo) & (per < hi)), per

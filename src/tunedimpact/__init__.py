@@ -8,8 +8,10 @@ stores, executors) → presentation (``figures``, ``cli``, ``reproduce``); arrow
 
 from . import structures as structures
 from .analysis import cyclic as cyclic
+from .analysis import mistuning as mistuning
 from .analysis import structural_linear as structural_linear
 from .analysis import structural_orbits as structural_orbits
+from .analysis import travelling_wave as travelling_wave
 from .analysis.linear import campbell as campbell
 from .analysis.linear import complex_amplitudes as complex_amplitudes
 from .analysis.linear import critical_force as critical_force
@@ -26,6 +28,8 @@ from .analysis.linear import resonance_speeds as resonance_speeds
 from .analysis.linear import resonance_vs_tuning as resonance_vs_tuning
 from .analysis.linear import response_denominator as response_denominator
 from .analysis.linear import steady_state as steady_state
+from .analysis.optimize import load_optimize as load_optimize
+from .analysis.optimize import optimize_design as optimize_design
 from .analysis.orbits import Orbit as Orbit
 from .analysis.orbits import SymmetricOrbit as SymmetricOrbit
 from .analysis.orbits import bifurcating_orbit as bifurcating_orbit
@@ -36,11 +40,16 @@ from .analysis.orbits import orbit_curve as orbit_curve
 from .analysis.orbits import periodic_orbit as periodic_orbit
 from .analysis.orbits import response_curve as response_curve
 from .analysis.orbits import symmetric_orbits as symmetric_orbits
+from .analysis.peak_tracking import find_peak as find_peak
+from .analysis.peak_tracking import track_peak as track_peak
 from .analysis.sweeps import LOCKED_DAMPING as LOCKED_DAMPING
 from .analysis.sweeps import bifurcation_diagram as bifurcation_diagram
 from .analysis.sweeps import lyapunov_exponent as lyapunov_exponent
 from .analysis.sweeps import peak_grid as peak_grid
 from .analysis.sweeps import peak_response as peak_response
+from .analysis.travelling_wave import TravellingWaveOrbit as TravellingWaveOrbit
+from .analysis.travelling_wave import travelling_wave_curve as travelling_wave_curve
+from .analysis.travelling_wave import travelling_wave_orbit as travelling_wave_orbit
 from .engine.simulate import HybridModel as HybridModel
 from .engine.simulate import Simulation as Simulation
 from .engine.simulate import Status as SimulationStatus
@@ -112,6 +121,10 @@ __all__ = [
     "open_study",
     "peak_grid",
     "peak_response",
+    "find_peak",
+    "track_peak",
+    "load_optimize",
+    "optimize_design",
     "run_study",
     "IMPACT_LAWS",
     "ParameterError",
@@ -181,8 +194,13 @@ __all__ = [
     "paper_blade",
     "paper_blade_tuning",
     "cyclic",
+    "mistuning",
     "Mistuning",
     "bladed_disk",
+    "travelling_wave",
+    "TravellingWaveOrbit",
+    "travelling_wave_curve",
+    "travelling_wave_orbit",
 ]
 
 # Registers the analyses of tunedimpact.analysis with the study engine, which never imports

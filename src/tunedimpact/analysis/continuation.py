@@ -53,10 +53,19 @@ Two-parameter continuation
 A codimension-one point is continued in two parameters (p₁, p₂) by adding its defining
 condition g(u, p₁, p₂) = 0 to R: v = 0 (zero-velocity grazing: in (σ, f) the impact threshold
 f_cr(σ) of Fig. 6), loop − b = 0 (interior-loop grazing), det R_u = 0 (fold),
-det(I + K) = 0 (symmetry breaking). The same pseudo-arclength code follows the curve; the
+det(I + K) = 0 (symmetry breaking), det(K ⊙ K − I) = 0 (period doubling / Neimark–Sacker). The same pseudo-arclength code follows the curve; the
 other test functions along it give the codimension-two points where curves meet
 (e.g. ``fold+grazing_saddle_node``), and the tangent components give the curve's extrema in
 p₁ and p₂ (``extremum_<name>``), each located by Brent's method.
+
+Cost
+----
+A Newton iteration evaluates only the matching conditions at σ and σ ± h
+(:func:`~tunedimpact.analysis.orbits.matching_conditions`); the orbit checks of the points
+are made after the walk, for all of them in one :func:`~tunedimpact.analysis.orbits.orbit_checks`
+call when only σ and the force vary. The walk is the same, number for number, as one that
+evaluates every point on its own. Finite-difference rows of the defining conditions that
+need the orbit checks are kept over a corrector's iterates (a chord step in that row).
 """
 
 from __future__ import annotations
@@ -72,17 +81,14 @@ import xarray as xr
 from .._labels import cf_attrs, cf_variable
 from ..structures import Structure
 from ..structures.parameters import ParameterError, Parameters, check_range
-from ._orbitscan import scan_flights
 from .orbits import (
-    _MAX_ZEROS,
-    _Batch,
-    _batch,
-    _classify,
-    _evaluate,
-    _flight_coefficients,
-    _multipliers,
-    _stability_flags,
+    SymmetricBatch,
     check_period,
+    classify_multiplier,
+    matching_conditions,
+    orbit_checks,
+    symmetric_batch,
+    symmetric_orbit_arrays,
 )
 
 __all__ = [
@@ -98,7 +104,14 @@ __all__ = [
 CONTINUATION_EVENTS = ("fold", "grazing_saddle_node", "grazing_loop", "symmetry_breaking",
                        "period_doubling", "neimark_sacker")
 #: Codimension-one points that :func:`continue_bifurcation` continues in two parameters.
-CURVE_KINDS = ("grazing_saddle_node", "grazing_loop", "fold", "symmetry_breaking")
+CURVE_KINDS = ("grazing_saddle_node", "grazing_loop", "fold", "symmetry_breaking",
+               "period_doubling", "neimark_sacker")
+#: The test function of each curve kind (period doubling and Neimark–Sacker share one).
+_TEST_KEYS = ("grazing_saddle_node", "grazing_loop", "fold", "symmetry_breaking", "torus")
+
+
+def _test_key(kind: str) -> str:
+    return "torus" if kind in ("period_doubling", "neimark_sacker") else kind
 
 _PAPER_FIELDS = ("mass_ratio", "alpha", "delta", "tuning", "gamma", "order", "restitution",
                  "zeta1", "zeta2")
@@ -183,7 +196,8 @@ class _Family:
         if "sigma" not in self.fixed:
             raise ParameterError("sigma", None, "given (the fixed rotor speed)",
                                  problem="is missing")
-        self._cache: dict[tuple, _Batch] = {}
+        self._cache: dict[tuple, SymmetricBatch] = {}
+        self._hcache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def ndof(self) -> int:
@@ -217,25 +231,36 @@ class _Family:
             return p
         return self._structure(changes)
 
-    def batch(self, point: Mapping[str, float], offsets: Sequence[float] = ()) -> _Batch:
-        """The σ-only work at ``point`` (index 0) and at σ + each offset (indices 1, …)."""
-        key = (tuple(sorted((k, float(v)) for k, v in point.items() if k != "force")),
-               tuple(offsets))
+    def batch(self, point: Mapping[str, float]) -> SymmetricBatch:
+        """The σ-only work at ``point`` (flights, null space: for the orbit checks)."""
+        key = tuple(sorted((k, float(v)) for k, v in point.items() if k != "force"))
         b = self._cache.get(key)
         if b is None:
             if len(self._cache) > 256:
                 self._cache.clear()
-            sysm = self.system_at(point)
-            s0 = float(point["sigma"])
-            sig = np.array([s0, *(s0 + h for h in offsets)])
-            if self.kind == "paper":
-                b = _batch(sysm, sig, self.period)
-            else:
-                from .structural_orbits import structure_batch
-
-                b = structure_batch(sysm, sig, self.period)
+            b = symmetric_batch(self.system_at(point), [float(point["sigma"])], self.period)
             self._cache[key] = b
         return b
+
+    def matching(self, point: Mapping[str, float], offsets: Sequence[float] = ()
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(H, r) stacked at ``point`` (index 0) and at σ + each offset (indices 1, …)."""
+        key = (tuple(sorted((k, float(v)) for k, v in point.items() if k != "force")),
+               tuple(offsets))
+        hr = self._hcache.get(key)
+        if hr is None:
+            if len(self._hcache) > 256:
+                self._hcache.clear()
+            s0 = float(point["sigma"])
+            hr = matching_conditions(self.system_at(point),
+                                     [s0, *(s0 + h for h in offsets)], self.period)
+            self._hcache[key] = hr
+        return hr
+
+    @property
+    def sigma_only(self) -> bool:
+        """Only σ and the force level vary: all points share one system (batched checks)."""
+        return set(self.names) <= {"sigma", "force"}
 
     def point(self, pvals: Sequence[float]) -> dict[str, float]:
         out = dict(self.fixed)
@@ -243,99 +268,64 @@ class _Family:
         return out
 
 
-def _matching(b: _Batch, k: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(H, r) of the matching conditions H ξ = r at speed index k of a batch (any system)."""
-    n = b.ndof
-    e = b.restitution
-    trans = b.trans[k]
-    sh = b.sh[k]
-    a_t = -b.a_s.copy()
-    a_t[n:, 2 * n - 2] += (1.0 + e) * b.direction
-    hm = trans @ b.a_s - a_t
-    ipf = np.eye(2 * n) + trans
-    hm[:, 2 * n - 1] += -(ipf @ sh.real)
-    hm[:, 2 * n] += ipf @ sh.imag
-    rhs = -(trans @ b.b_s) - b.b_s
-    return hm, rhs
-
-
-def _residual(b: _Batch, u: np.ndarray, force: float, k: int = 0):
-    """R(u), ∂R/∂u and ∂R/∂a at speed index k of a batch."""
-    hm, rhs = _matching(b, k)
+def _residuals(hr: tuple[np.ndarray, np.ndarray], u: np.ndarray, force: float):
+    """R(u) at every speed of a stack of matching conditions (K, m), and ∂R/∂u, ∂R/∂a at
+    index 0."""
+    hm, rhs = hr
     m = u.size
     c, s = math.cos(u[-1]), math.sin(u[-1])
-    res = hm[:, :m - 1] @ u[:-1] + force * (hm[:, m - 1] * c + hm[:, m] * s) - rhs
+    res = np.array([h[:, :m - 1] @ u[:-1] + force * (h[:, m - 1] * c + h[:, m] * s) - r
+                    for h, r in zip(hm, rhs, strict=True)])
+    h0 = hm[0]
     jac = np.empty((m, m))
-    jac[:, :m - 1] = hm[:, :m - 1]
-    jac[:, m - 1] = force * (-hm[:, m - 1] * s + hm[:, m] * c)
-    dforce = hm[:, m - 1] * c + hm[:, m] * s
+    jac[:, :m - 1] = h0[:, :m - 1]
+    jac[:, m - 1] = force * (-h0[:, m - 1] * s + h0[:, m] * c)
+    dforce = h0[:, m - 1] * c + h0[:, m] * s
     return res, jac, dforce
 
 
 # ---------------------------------------------------------------------------------------
-# orbit quantities at a continued state (the checks of orbits._evaluate, for one orbit)
+# orbit quantities at continued states (orbits.orbit_checks, batched over points)
 # ---------------------------------------------------------------------------------------
-_PER_SPEED = ("sigma", "omega", "span", "trans", "amat", "sh", "lam", "coef", "shape", "xi_p",
-              "null", "qa", "qb", "qc", "regular", "zh")
+def _states(b: SymmetricBatch, us: np.ndarray) -> np.ndarray:
+    """States just after the +b impact, s₀ = A_s ξ + b_s, of continued unknowns (P, m)."""
+    n = b.ndof
+    xi = np.zeros((us.shape[0], 2 * n + 1))
+    xi[:, :2 * n - 1] = us[:, :-1]
+    return xi @ b.a_s.T + b.b_s
 
 
-def _first(b: _Batch) -> _Batch:
-    """The batch at its first speed only."""
-    if b.sigma.size == 1:
-        return b
-    return dataclasses.replace(b, **{k: getattr(b, k)[:1] for k in _PER_SPEED
-                                     if getattr(b, k) is not None})
-
-
-def _orbit_data(b: _Batch, force: float, u: np.ndarray) -> dict[str, Any]:
-    b = _first(b)
-    n, j, gap = b.ndof, b.stop, b.gap
-    xi = np.zeros(2 * n + 1)
-    xi[:2 * n - 1] = u[:-1]
-    s0 = b.a_s @ xi + b.b_s
-    v = float(u[2 * n - 2])
-    phase = float(np.mod(u[-1], 2.0 * math.pi))
-    r = {"state0": s0.reshape(1, 1, 1, -1), "v": np.full((1, 1, 1), v),
-         "phase": np.full((1, 1, 1), phase)}
-    forces = np.array([force])
-    d, pc = _flight_coefficients(b, forces, r)
-    t0 = phase / b.omega[0]
-    t1 = t0 + b.span[0]
-    sign_ok = v < 0.0
-    peak = np.full(n, np.nan)
-    loop = loop_t = math.nan
-    interior = 0
-    if sign_ok:
-        lam = np.ascontiguousarray(b.lam[0][None, :])
-        one = lambda x: np.ascontiguousarray(np.atleast_1d(x))
-        dy = np.ascontiguousarray(d[0, 0, 0, j][None, :]) / gap
-        py = one(pc[0, 0, 0, j]) / gap
-        free = [i for i in range(n) if i != j]
-        for c, i in enumerate(free or [j]):
-            res = scan_flights(np.ascontiguousarray(d[0, 0, 0, i][None, :]), dy, lam,
-                               one(pc[0, 0, 0, i]), py, one(b.omega[0]), one(t0), one(t1),
-                               _MAX_ZEROS)
-            if i != j:
-                peak[i] = res[1][0]
-            if c == 0:
-                interior, loop, loop_t = int(res[0][0]), gap * float(res[2][0]), float(res[3][0])
-        peak[j] = gap * max(1.0, loop / gap)
+def _orbit_many(b: SymmetricBatch, forces: np.ndarray, us: np.ndarray, *,
+                flights: bool = True, stability: bool = True, flags: bool = True
+                ) -> list[dict[str, Any]]:
+    """The orbit data of P continued points whose speeds are the P speeds of ``b``."""
+    n = b.ndof
+    s0 = _states(b, us)
+    v = us[:, 2 * n - 2]
+    phase = np.mod(us[:, -1], 2.0 * math.pi)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # v = 0: grazing
-        kap, kmat = _multipliers(b, forces, r, np.full((1, 1, 1), True))
-    kmat = kmat[0, 0, 0]
-    if np.isfinite(kmat).all():
-        kap = np.linalg.eigvals(kmat)
-    else:
-        kap = np.full(2 * n, np.nan + 0j)
-    kap = kap[np.argsort(-np.nan_to_num(np.abs(kap), nan=-1.0))]
-    maxm = np.array([abs(kap[0]) ** 2])
-    stable, neutral, _ = _stability_flags(maxm, kmat[None], 2)
-    return {
-        "state0": s0, "v": v, "phase": phase, "t0": t0, "sign_ok": bool(sign_ok),
-        "physical": bool(sign_ok and interior == 1), "peak": peak, "loop": loop,
-        "loop_t": loop_t, "kappa": kap, "half_map": kmat, "max_multiplier": float(maxm[0]),
-        "stable": bool(stable[0]) and bool(sign_ok), "neutral": bool(neutral[0]),
-    }
+        out = orbit_checks(b, forces, s0, v, phase, flights=flights, stability=stability,
+                           flags=flags)
+    nan_k = np.full(2 * n, np.nan + 0j)
+    datas = []
+    for i in range(us.shape[0]):
+        ok = bool(out["sign_ok"][i])
+        d = {"state0": s0[i], "v": float(v[i]), "phase": float(phase[i]),
+             "t0": float(out["t0"][i]), "sign_ok": ok, "physical": bool(out["physical"][i]),
+             "peak": out["peak"][i], "loop": float(out["loop"][i]),
+             "loop_t": float(out["loop_t"][i])}
+        if stability:
+            km = out["half_map"][i]
+            d.update(kappa=out["kappa"][i] if ok else nan_k, half_map=km,
+                     max_multiplier=float(out["max_multiplier"][i]))
+            if flags:
+                d.update(stable=bool(out["stable"][i]), neutral=bool(out["neutral"][i]))
+        datas.append(d)
+    return datas
+
+
+def _orbit_data(b: SymmetricBatch, force: float, u: np.ndarray, **kw) -> dict[str, Any]:
+    return _orbit_many(b, np.array([force]), u[None, :], **kw)[0]
 
 
 def _pair_test(kap: np.ndarray) -> float:
@@ -351,18 +341,18 @@ def _pair_test(kap: np.ndarray) -> float:
 
 def _tests(data: dict[str, Any], gap: float) -> dict[str, float]:
     """The test functions of the events that depend on the orbit only (not the tangent)."""
-    kap = data["kappa"]
     ok = data["sign_ok"]
-    km = data["half_map"]
-    sb = float(np.linalg.det(np.eye(km.shape[0]) + km)) if ok and np.isfinite(km).all() \
-        else math.nan
+    km = data.get("half_map")
+    kap = data.get("kappa")
+    sb = float(np.linalg.det(np.eye(km.shape[0]) + km)) \
+        if ok and km is not None and np.isfinite(km).all() else math.nan
     loop = data["loop"]
     return {
         "grazing_saddle_node": data["v"],
         "grazing_loop": (loop / gap - 1.0) if ok and math.isfinite(loop) and loop > 0 else
         (-1.0 if ok else math.nan),
         "symmetry_breaking": sb,
-        "torus": _pair_test(kap) if ok else math.nan,
+        "torus": _pair_test(kap) if ok and kap is not None else math.nan,
     }
 
 
@@ -444,7 +434,9 @@ def _arclength(prob: _Problem, y0: np.ndarray, t0: np.ndarray, opts: _Options, i
                on_point) -> str:
     """Follow F = 0 from (y0, t0); ``inside(y)`` → True while in bounds, else the index
     of the violated bound (to end the branch there); ``on_point`` is called with every
-    point (y, tangent, iterations, residual, step). Returns why it stopped."""
+    point (y, tangent, iterations, residual, step, Jacobian there) and ends the walk by
+    returning a reason
+    (a string). Returns why it stopped."""
     y, t = y0, t0
     ds = opts.step
     for count in range(opts.max_points - 1):
@@ -470,7 +462,9 @@ def _arclength(prob: _Problem, y0: np.ndarray, t0: np.ndarray, opts: _Options, i
         bound = inside(yn)
         if bound is not True:
             return bound(y, t, yn)
-        on_point(yn, tn, it, resn, ds)
+        done = on_point(yn, tn, it, resn, ds, jac)
+        if done:
+            return done
         if count > 3 and np.linalg.norm(yn - y0) < 0.5 * ds and tn @ t0 > 0:
             return "closed curve (back at its start)"
         y, t = yn, tn
@@ -516,16 +510,30 @@ def _check_bounds(name: str, bounds: Any, start: float, field: str = "bounds",
 
 def _start_state(fam: _Family, point: dict[str, float], branch: int) -> np.ndarray:
     """u of root ``branch`` of the closed-form quadratic at ``point``."""
-    b = fam.batch(point)
-    out = _evaluate(b, np.array([point["force"]]), stability=False)
-    if not out["exists"][0, 0, branch]:
+    out = symmetric_orbit_arrays(fam.system_at(point), [float(point["sigma"])],
+                                 [point["force"]], fam.period, stability=False)
+    if not np.isfinite(out["v"][0, 0, branch]):
         raise ParameterError("start", {k: point[k] for k in fam.names},
                              f"a point where symmetric branch {branch} exists (the matching "
                              "conditions have no real root here)")
+    b = fam.batch(point)
     n = b.ndof
     s0 = out["state0"][0, 0, branch]
     keep = [i for i in range(2 * n) if i not in (b.stop, n + b.stop)]
     return np.r_[s0[keep], out["v"][0, 0, branch], out["phase"][0, 0, branch]]
+
+
+def _point_data(fam: _Family, ys: Sequence[np.ndarray], m: int, scales: np.ndarray, **kw
+                ) -> list[dict[str, Any]]:
+    """Orbit data of continued points (rows y); one batch for all when only σ and f vary."""
+    pvs = [fam.point(y[m:] * scales) for y in ys]
+    us = np.array([y[:m] for y in ys])
+    forces = np.array([p["force"] for p in pvs])
+    if fam.sigma_only and len(ys) > 1:
+        b = symmetric_batch(fam.system_at(pvs[0]), [p["sigma"] for p in pvs], fam.period)
+        return _orbit_many(b, forces, us, **kw)
+    return [_orbit_data(fam.batch(p), p["force"], u, **kw)
+            for p, u in zip(pvs, us, strict=True)]
 
 
 def _fd_step(value: float, scale: float) -> float:
@@ -533,29 +541,31 @@ def _fd_step(value: float, scale: float) -> float:
 
 
 def _family_residual(fam: _Family, scales: np.ndarray, extra=None):
-    """F(y) for y = (u, p₁/s₁[, p₂/s₂]): the matching residual (plus ``extra`` rows)."""
+    """F(y) for y = (u, p₁/s₁[, p₂/s₂]): the matching residual (plus ``extra`` rows).
+
+    ``base(y)`` → (R, [∂R/∂u, ∂R/∂p], the stacked matching conditions at σ (and σ ± h
+    when σ is continued), the point's parameter values).
+    """
     k = len(fam.names)
+    isg = fam.names.index("sigma") if "sigma" in fam.names else -1
 
     def base(y: np.ndarray):
         m = y.size - k
         u = y[:m]
         pv = y[m:] * scales
         pt = fam.point(pv)
-        isg = fam.names.index("sigma") if "sigma" in fam.names else -1
         hs = _fd_step(pv[isg], scales[isg]) if isg >= 0 else 0.0
-        # σ's difference quotient from the same batch (one call for three speeds).
-        b3 = fam.batch(pt, (hs, -hs)) if isg >= 0 else fam.batch(pt)
-        res, jac_u, dforce = _residual(b3, u, pt["force"])
-        b = b3
+        # σ's difference quotient from one stack of three speeds (one lean evaluation).
+        hr = fam.matching(pt, (hs, -hs)) if isg >= 0 else fam.matching(pt)
+        res3, jac_u, dforce = _residuals(hr, u, pt["force"])
+        res = res3[0]
         cols = []
         for i, nm in enumerate(fam.names):
             if nm == "force":
                 cols.append(dforce * scales[i])
                 continue
             if i == isg:
-                rp = _residual(b3, u, pt["force"], 1)[0]
-                rm = _residual(b3, u, pt["force"], 2)[0]
-                cols.append((rp - rm) / (2.0 * hs) * scales[i])
+                cols.append((res3[1] - res3[2]) / (2.0 * hs) * scales[i])
                 continue
             h = _fd_step(pv[i], scales[i])
             sides = []
@@ -563,19 +573,19 @@ def _family_residual(fam: _Family, scales: np.ndarray, extra=None):
                 pq = pv.copy()
                 pq[i] += sgn * h
                 try:  # one-sided next to the end of the parameter's range (e = 1, ζ = 0)
-                    sides.append(_residual(fam.batch(fam.point(pq)), u, pt["force"])[0])
+                    sides.append(_residuals(fam.matching(fam.point(pq)), u, pt["force"])[0][0])
                 except ParameterError:
                     sides.append(res)
             width = h * (2.0 - sum(r is res for r in sides))
             cols.append((sides[0] - sides[1]) / width * scales[i])
-        return res, np.column_stack([jac_u, *cols]), b, pt
+        return res, np.column_stack([jac_u, *cols]), hr, pt
 
     if extra is None:
         return lambda y: base(y)[:2], base
 
     def fun(y: np.ndarray):
-        res, jac, b, pt = base(y)
-        g, grow = extra(y, jac, b, pt)
+        res, jac, hr, pt = base(y)
+        g, grow = extra(y, jac, hr, pt)
         return np.r_[res, g], np.vstack([jac, grow])
 
     return fun, base
@@ -669,6 +679,17 @@ def continue_orbits(
     >>> sorted(set(ds["event_kind"].values.tolist()))
     ['fold', 'grazing_loop', 'symmetry_breaking']
     """
+    return _continue_orbits(system, parameter, start, bounds, sigma=sigma, force=force,
+                            branch=branch, period=period, direction=direction, step=step,
+                            max_step=max_step, max_points=max_points, max_turn=max_turn,
+                            events=events)
+
+
+def _continue_orbits(system, parameter, start, bounds, *, sigma, force, branch, period,
+                     direction, step, max_step, max_points, max_turn, events,
+                     until: str | None = None) -> xr.Dataset:
+    """:func:`continue_orbits`; ``until`` (an event key) ends the walk at the first point
+    past a sign change of that test function (the bracket the event is located in)."""
     if not isinstance(parameter, str):
         raise ParameterError("parameter", parameter, "a parameter name (str)",
                              problem="has the wrong type")
@@ -732,17 +753,24 @@ def continue_orbits(
     gap = fam.batch(pt0).gap
     pts: list[dict[str, Any]] = []
 
-    def record(y, t, it, res, ds):
-        pt = fam.point(y[m:] * scales)
-        b = fam.batch(pt)
-        data = _orbit_data(b, pt["force"], y[:m])
-        tests = _tests(data, gap)
-        tests["fold"] = float(t[-1])
+    def record(y, t, it, res, ds, jac=None):
+        # The orbit data of the points is computed after the walk, for all of them at once.
         s = 0.0 if not pts else pts[-1]["arclength"] + float(np.linalg.norm(y - pts[-1]["y"]))
-        pts.append({"y": y, "t": t, "it": it, "res": res, "ds": ds, "data": data,
-                    "tests": tests, "arclength": s, "value": float(y[-1] * scale)})
+        pts.append({"y": y, "t": t, "it": it, "res": res, "ds": ds, "arclength": s,
+                    "value": float(y[-1] * scale)})
+        if until is not None:
+            if until == "fold":
+                g = float(t[-1])
+            else:
+                pt = fam.point(y[m:] * scales)
+                g = _tests(_orbit_data(fam.batch(pt), pt["force"], y[:m]), gap)[until]
+            prev = pts[-2]["until"] if len(pts) > 1 else math.nan
+            pts[-1]["until"] = g
+            if math.isfinite(prev) and math.isfinite(g) and prev * g < 0:
+                return f"{until} bracketed"
+        return None
 
-    record(y0, t0, it0, res0, 0.0)
+    record(y0, t0, it0, res0, 0.0, jac0)
 
     def inside(y):
         p = y[-1] * scale
@@ -754,7 +782,7 @@ def continue_orbits(
             guess = y_prev + (y_out - y_prev) * (target - y_prev[-1]) / (y_out[-1] - y_prev[-1])
             fin = _correct(prob, guess, row, target)
             if fin is not None:
-                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0)
+                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
                 return f"reached {parameter} = {target * scale:.12g}"
             return f"left the bounds at {parameter} = {p:.12g}"
 
@@ -765,6 +793,10 @@ def continue_orbits(
         reason = _arclength(prob, y0, t0, opts, inside, record)
     except ParameterError as exc:  # the parameter left its physical range
         reason = f"stopped: {exc}"
+    for p, data in zip(pts, _point_data(fam, [p["y"] for p in pts], m, scales), strict=True):
+        p["data"] = data
+        p["tests"] = _tests(data, gap)
+        p["tests"]["fold"] = float(p["t"][-1])
     evs = _locate_events(prob, pts, fam, m, scale, gap, keys) if keys else []
     return _branch_dataset(fam, pts, evs, parameter, m, reason, branch)
 
@@ -840,7 +872,7 @@ def _locate_events(prob, pts, fam: _Family, m: int, scale: float, gap: float,
                 i = min(close)[1]
                 if abs(kap[i].imag) < 1e-4 * max(1.0, abs(kap[i])):
                     continue  # a real reciprocal pair: a neutral saddle, no bifurcation
-                kind = _classify(complex(kap[i]))
+                kind = classify_multiplier(kap[i])
                 mult = complex(kap[i]) ** 2
             recs.append({"kind": kind, "index": k, "y": y, "value": float(y[-1] * scale),
                          "arclength": a["arclength"] + s, "residual": float(val),
@@ -978,31 +1010,50 @@ def _branch_dataset(fam: _Family, pts, evs, parameter: str, m: int, reason: str,
 # ---------------------------------------------------------------------------------------
 # two-parameter continuation of codimension-one points
 # ---------------------------------------------------------------------------------------
-def _condition(kind: str, base, gap: float, m: int):
+#: Largest max-norm distance (scaled variables) over which a finite-difference row of a
+#: defining condition is reused by the corrector.
+_ROW_REUSE = 1e-3
+
+
+def _condition(kind: str, base, gap: float, m: int, fam: _Family):
     """g(y) and its row for the defining condition of ``kind`` (FD where not exact)."""
 
-    def value(y, jac, b, pt) -> float:
+    def value(y, jac, hr, pt) -> float:
         if kind == "grazing_saddle_node":
             return float(y[m - 2])
         if kind == "fold":
             ju = jac[:, :m]
             return float(np.linalg.det(ju / np.linalg.norm(ju, axis=1)[:, None]))
-        data = _orbit_data(b, pt["force"], y[:m])
-        return _tests(data, gap)[kind]
+        # Only the half map for det(I + K); only the flight scan for the loop.
+        data = _orbit_data(fam.batch(pt), pt["force"], y[:m],
+                           flights=kind == "grazing_loop",
+                           stability=kind != "grazing_loop", flags=False)
+        return _tests(data, gap)[_test_key(kind)]
 
-    def extra(y, jac, b, pt):
-        g = value(y, jac, b, pt)
+    kept: dict[str, Any] = {}
+
+    def extra(y, jac, hr, pt):
+        g = value(y, jac, hr, pt)
         row = np.zeros(y.size)
         if kind == "grazing_saddle_node":
             row[m - 2] = 1.0
             return g, row
-        # Forward differences: the row only sets Newton's rate, not the solution.
-        for i in range(y.size):
+        # Forward differences: the row only sets Newton's rate, not the solution (g itself
+        # is exact in the residual). Where g needs the orbit checks (the multipliers, the
+        # flight scan) a row is kept while the iterates stay within REUSE of where it was
+        # formed (a chord step in this one row: the same solution, a few more cheap
+        # iterations instead of 2N + 2 orbit evaluations per iteration). R_u does not
+        # depend on the unknowns before the phase (H is independent of them), so for the
+        # fold those entries are exactly zero.
+        if kind != "fold" and "row" in kept and np.max(np.abs(y - kept["y"])) <= _ROW_REUSE:
+            return g, kept["row"]
+        for i in range(m - 1 if kind == "fold" else 0, y.size):
             h = 1e-7 * max(1.0, abs(y[i]))
             yp = y.copy()
             yp[i] += h
-            rp, jp, bp, pp = base(yp)
-            row[i] = (value(yp, jp, bp, pp) - g) / h
+            rp, jp, hp, pp = base(yp)
+            row[i] = (value(yp, jp, hp, pp) - g) / h
+        kept.update(row=row, y=y.copy())
         return g, row
 
     return value, extra
@@ -1040,7 +1091,10 @@ def continue_bifurcation(
         As for :func:`continue_orbits`.
     kind : str
         One of :data:`CURVE_KINDS`: ``grazing_saddle_node`` (v = 0; in (σ, f) the impact
-        threshold f_cr(σ), Fig. 6), ``grazing_loop``, ``fold``, ``symmetry_breaking``.
+        threshold f_cr(σ), Fig. 6), ``grazing_loop``, ``fold``, ``symmetry_breaking``,
+        ``period_doubling`` or ``neimark_sacker`` (both: a complex pair of half-map
+        eigenvalues on the unit circle, det(K ⊙ K − I) = 0; period doubling where the pair
+        is ±i).
     parameters : (str, str)
         The two parameters, e.g. ``("sigma", "force")``; names of
         :func:`continuation_parameters`.
@@ -1120,9 +1174,16 @@ def continue_bifurcation(
         sys2 = _Family(system, (p2,), {"sigma": 1.0}, period).system_at(other) \
             if not isinstance(system, tuple | list) else (system[0], {**system[1], p2: s2})
     kw = {k: v for k, v in fixed.items() if k != p1}
-    one = continue_orbits(sys2, p1, s1, b1, branch=branch, period=period, **kw,
-                          max_points=2000, max_turn=max_turn, step=step, events=[kind])
+    opts1 = {"sigma": kw.get("sigma"), "force": kw.get("force"), "branch": branch,
+             "period": period, "direction": 1, "step": step, "max_step": None,
+             "max_points": 2000, "max_turn": max_turn, "events": [kind]}
+    # The walk ends at the first sign change of the test function; where that is a jump,
+    # not a root (the loop maximum), the whole branch is walked as before.
+    one = _continue_orbits(sys2, p1, s1, b1, **opts1, until=_test_key(kind))
     found = np.nonzero(one["event_kind"].values == kind)[0]
+    if found.size == 0 and one.attrs["stop_reason"] == f"{_test_key(kind)} bracketed":
+        one = _continue_orbits(sys2, p1, s1, b1, **opts1)
+        found = np.nonzero(one["event_kind"].values == kind)[0]
     if found.size == 0:
         raise ParameterError("start", [s1, s2],
                              f"a start from which the branch reaches a {kind} point in "
@@ -1133,6 +1194,26 @@ def continue_bifurcation(
     values = {"sigma": fixed.get("sigma", v1 if p1 == "sigma" else s2)}
     if "force" in fixed:
         values["force"] = fixed["force"]
+    return _follow_curve(system, kind, (p1, p2), (v1, s2), (b1, b2), values, period,
+                         state0=one["event_state0"].values[e0], v=one["event_v"].values[e0],
+                         phase=one["event_phase"].values[e0], direction=direction,
+                         step=step, max_step=max_step, max_points=max_points,
+                         max_turn=max_turn)
+
+
+def _follow_curve(system, kind: str, names: tuple[str, str], at: tuple[float, float],
+                  bounds, values: dict[str, float], period: int, *, state0, v, phase,
+                  direction: int, step: float, max_step: float, max_points: int,
+                  max_turn: float, sign_ok_only: bool = False) -> xr.Dataset:
+    """The curve of ``kind`` in ``names`` through the point ``at`` (its orbit: state0, v,
+    phase), by pseudo-arclength on the matching conditions and the defining condition.
+
+    ``sign_ok_only``: end the curve where its orbit's impact velocity v turns positive (the
+    orbit would arrive at the stop from outside: no motion of the system, so no boundary
+    of an operating map)."""
+    p1, p2 = names
+    v1, s2 = at
+    b1, b2 = bounds
     fam = _Family(system, (p1, p2), values, period)
     for nm in (p1, p2):
         fam.fixed.pop(nm, None)
@@ -1144,12 +1225,11 @@ def continue_bifurcation(
     b0 = fam.batch(pt)
     n = b0.ndof
     keep = [i for i in range(2 * n) if i not in (b0.stop, n + b0.stop)]
-    s0 = one["event_state0"].values[e0]
-    u0 = np.r_[s0[keep], one["event_v"].values[e0], one["event_phase"].values[e0]]
+    u0 = np.r_[np.asarray(state0)[keep], v, phase]
     m = u0.size
     gap = b0.gap
     _, base = _family_residual(fam, scales)
-    value, extra = _condition(kind, base, gap, m)
+    _, extra = _condition(kind, base, gap, m, fam)
     fun, _ = _family_residual(fam, scales, extra)
     prob = _Problem(fun, m + 2)
     y0 = np.r_[u0, v1 / scales[0], s2 / scales[1]]
@@ -1157,37 +1237,43 @@ def continue_bifurcation(
     row[-1] = 1.0
     out = _correct(prob, y0, row, y0[-1])
     if out is None:
-        raise ParameterError("start", [s1, s2], f"a {kind} point where Newton converges")
+        raise ParameterError("start", [v1, s2], f"a {kind} point where Newton converges")
     y0, it0, res0, jac0 = out
     t0 = _tangent(jac0, None)
     if t0[-1] * direction < 0:
         t0 = -t0
     pts: list[dict[str, Any]] = []
-    others = [k for k in CURVE_KINDS if k != kind]
+    others = [k for k in _TEST_KEYS if k != _test_key(kind)]
 
-    def tests_at(y, t):
-        pv = y[m:] * scales
-        pt_ = fam.point(pv)
-        b = fam.batch(pt_)
-        data = _orbit_data(b, pt_["force"], y[:m])
-        res, jac, _, _ = base(y)
+    def tests_of(y, t, data, ju=None):
         tst = _tests(data, gap)
         out_ = {}
         for k in others:
-            out_[k] = value(y, jac, b, pt_) if k == kind else (
-                float(np.linalg.det(jac[:, :m] / np.linalg.norm(jac[:, :m], axis=1)[:, None]))
-                if k == "fold" else tst[k])
+            if k == "fold":
+                # R_u at the point: the corrector's last Jacobian (evaluated there).
+                ju = base(y)[1][:, :m] if ju is None else ju
+                out_[k] = float(np.linalg.det(ju / np.linalg.norm(ju, axis=1)[:, None]))
+            else:
+                out_[k] = tst[k]
         out_[f"extremum_{p1}"] = float(t[m])
         out_[f"extremum_{p2}"] = float(t[m + 1])
-        return data, out_
+        return out_
 
-    def record(y, t, it, res, ds):
-        data, tst = tests_at(y, t)
+    def tests_at(y, t):
+        pt_ = fam.point(y[m:] * scales)
+        data = _orbit_data(fam.batch(pt_), pt_["force"], y[:m])
+        return data, tests_of(y, t, data)
+
+    def record(y, t, it, res, ds, jac=None):
+        # The orbit data and test functions are computed after the walk, for all points.
         s = 0.0 if not pts else pts[-1]["arclength"] + float(np.linalg.norm(y - pts[-1]["y"]))
-        pts.append({"y": y, "t": t, "it": it, "res": res, "data": data, "tests": tst,
-                    "arclength": s, "values": y[m:] * scales})
+        pts.append({"y": y, "t": t, "it": it, "res": res, "arclength": s,
+                    "values": y[m:] * scales, "ju": None if jac is None else jac[:m, :m]})
+        if sign_ok_only and kind != "grazing_saddle_node" and len(pts) > 1 and y[m - 2] > 0:
+            return "the orbit's impact velocity turned positive (v > 0)"
+        return None
 
-    record(y0, t0, it0, res0, 0.0)
+    record(y0, t0, it0, res0, 0.0, jac0)
     los = np.array([b1[0], b2[0]]) / scales
     his = np.array([b1[1], b2[1]]) / scales
 
@@ -1214,7 +1300,7 @@ def continue_bifurcation(
             r[m + i] = 1.0
             fin = _correct(prob, y_prev + lam * (y_out - y_prev), r, bd)
             if fin is not None:
-                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0)
+                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
             return f"reached the bound {(p1, p2)[i]} = {bd * scales[i]:.12g}"
 
         return finish
@@ -1224,6 +1310,9 @@ def continue_bifurcation(
         reason = _arclength(prob, y0, t0, opts, inside, record)
     except ParameterError as exc:
         reason = f"stopped: {exc}"
+    for p, data in zip(pts, _point_data(fam, [p["y"] for p in pts], m, scales), strict=True):
+        p["data"] = data
+        p["tests"] = tests_of(p["y"], p["t"], data, p["ju"])
     cod = _locate_codim2(prob, pts, tests_at, kind)
     return _curve_dataset(fam, pts, cod, kind, (p1, p2), reason)
 
@@ -1255,6 +1344,16 @@ def _locate_codim2(prob, pts, tests_at, kind):
                 continue
             y, _t = cache[s]
             name = key if key.startswith("extremum_") else f"{kind}+{key}"
+            if key == "torus":
+                # Which pair is on the unit circle: a complex one (period doubling or
+                # Neimark–Sacker); a real reciprocal pair (a neutral saddle) is no point.
+                kap = tests_at(y, _t)[0]["kappa"]
+                close = [(abs(kap[i] * kap[j] - 1.0), i) for i in range(kap.size)
+                         for j in range(i + 1, kap.size)]
+                i = min(close)[1]
+                if abs(kap[i].imag) < 1e-4 * max(1.0, abs(kap[i])):
+                    continue
+                name = f"{kind}+{classify_multiplier(kap[i])}"
             recs.append({"kind": name, "index": k, "y": y, "arclength": a["arclength"] + s,
                          "residual": float(val)})
     recs.sort(key=lambda r: r["arclength"])
@@ -1344,7 +1443,7 @@ def continue_periodic_orbit(
         ``event_kind``, ``event_sigma``, ``event_point``, ``event_residual``,
         ``event_multiplier_real``/``_imag``.
     """
-    from .orbits import Orbit, _flight_model, _shooting_residual, _surfaces, periodic_orbit
+    from .orbits import Orbit, flight_model, impact_surfaces, periodic_orbit, shooting_residual
 
     if not isinstance(orbit, Orbit):
         raise ParameterError("orbit", type(orbit).__name__, "an Orbit", problem="has the wrong type")
@@ -1365,14 +1464,14 @@ def continue_periodic_orbit(
             else np.asarray(orbit.constraints, np.int64))
     periods = int(orbit.periods)
     k = len(stops)
-    fm0 = _flight_model(system, orbit.sigma)
-    surf = _surfaces(fm0.system)
+    fm0 = flight_model(system, orbit.sigma)
+    surf = impact_surfaces(fm0.system)
     mm = 2 * fm0.system.ndof
     scale = max(abs(orbit.sigma), 0.1 * (hi - lo))
 
     def unpack(y):
         sg = float(y[-1] * scale)
-        fm = _flight_model(system, sg)
+        fm = flight_model(system, sg)
         z = y[:-1].reshape(k, mm).copy()
         z[:, 0] /= fm.omega
         return fm, z, sg
@@ -1380,15 +1479,15 @@ def continue_periodic_orbit(
     def fun(y):
         fm, z, sg = unpack(y)
         tc = periods * 2.0 * math.pi / fm.omega
-        res, jac = _shooting_residual(fm, z, stops, tc, cons)
+        res, jac = shooting_residual(fm, z, stops, tc, cons)
         jac = jac * np.tile([1.0 / fm.omega] + [1.0] * (mm - 1), k)
         h = 1e-6 * max(sg, scale)
         col = []
         for sgn in (1.0, -1.0):
-            f2 = _flight_model(system, sg + sgn * h)
+            f2 = flight_model(system, sg + sgn * h)
             z2 = y[:-1].reshape(k, mm).copy()
             z2[:, 0] /= f2.omega
-            col.append(_shooting_residual(f2, z2, stops, periods * 2.0 * math.pi / f2.omega,
+            col.append(shooting_residual(f2, z2, stops, periods * 2.0 * math.pi / f2.omega,
                                           cons)[0])
         dcol = (col[0] - col[1]) / (2.0 * h) * scale
         return res, np.column_stack([jac, dcol])
@@ -1430,13 +1529,13 @@ def continue_periodic_orbit(
 
     pts: list[dict[str, Any]] = []
 
-    def record(y, t, it, res, ds):
+    def record(y, t, it, res, ds, jac=None):
         o = orbit_at(y)
         s = 0.0 if not pts else pts[-1]["arclength"] + float(np.linalg.norm(y - pts[-1]["y"]))
         pts.append({"y": y, "t": t, "it": it, "res": res, "orbit": o, "tests": tests(o, t),
                     "arclength": s})
 
-    record(y0, t0, it0, res0, 0.0)
+    record(y0, t0, it0, res0, 0.0, jac0)
 
     def inside(y):
         p = y[-1] * scale
@@ -1448,7 +1547,7 @@ def continue_periodic_orbit(
             guess = y_prev + (y_out - y_prev) * (target - y_prev[-1]) / (y_out[-1] - y_prev[-1])
             fin = _correct(prob, guess, row, target)
             if fin is not None:
-                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0)
+                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
                 return f"reached sigma = {target * scale:.12g}"
             return f"left the bounds at sigma = {p:.12g}"
 

@@ -27,13 +27,16 @@ Mistuned response
     (K(σ) − ω²M + iωC(σ)) Z = fF, ω = nσ, solved directly for all N·s coordinates, batched
     over σ and over mistuning samples (stacked NumPy solves, samples in chunks that bound
     the memory), with the modal damping of each disk recomputed at each σ as
-    :meth:`Structure.damping_at` does. With ``locked=True`` the absorbers are held (y_j = 0):
-    one coordinate per blade, the model of Whitehead's bound.
+    :meth:`Structure.damping_at` does, or held at one speed (``damping_sigma``); where
+    K₁ = cM, or with the damping held, every speed of a disk comes from one eigen-solve
+    (:func:`disk_response`). With ``locked=True`` the absorbers are held (y_j = 0): one
+    coordinate per blade, the model of Whitehead's bound.
 Localisation
-    The amplification factor of a mistuned disk is max_{j,σ}|x_j| / max_σ|x_tuned| over the
-    same speeds. For one degree of freedom per blade Whitehead (1966, "Effect of mistuning
-    on the vibration of turbomachine blades induced by wakes", J. Mech. Eng. Sci. 8) showed
-    it never exceeds (1 + √N)/2 (:func:`whitehead_bound`).
+    The amplification factor of a mistuned disk is max_{j,σ}|x_j| / max_{j,σ}|x_tuned,j| over
+    the same speeds; :func:`localisation` counts the blades that carry the peak. For one
+    degree of freedom per blade and light damping Whitehead (1966, "Effect of mistuning on
+    the vibration of turbo-machine blades induced by wakes", J. Mech. Eng. Sci. 8, 15–21)
+    showed it never exceeds (1 + √N)/2 (:func:`whitehead_bound`).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -54,6 +57,8 @@ from ..structures.parameters import (
     Parameters,
     check_range,
     check_sigma,
+    mass_normalised_modes,
+    modal_damping_matrix,
 )
 from . import structural_linear as sl
 
@@ -69,6 +74,7 @@ __all__ = [
     "excited_harmonic",
     "forced_harmonic",
     "harmonic_content",
+    "localisation",
     "mistuning_study",
     "sector_structure",
     "whitehead_bound",
@@ -486,11 +492,146 @@ def _batched_modes(mass: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.sqrt(np.clip(w2, 0.0, None)), np.swapaxes(li, -1, -2) @ u
 
 
+#: ``method`` of :func:`disk_response`: "auto" (the fast exact forms where they apply, else
+#: the stacked solve) or "direct" (the stacked solve at every speed, the reference).
+RESPONSE_METHODS = ("auto", "direct")
+# A fast-form response is checked against the direct solve at two speeds; off by more than
+# this (relative to its largest amplitude) the disk is solved directly instead.
+_FAST_CHECK_RTOL = 1e-9
+# K₁ = cM to this relative tolerance: the modes of (K(σ), M) do not depend on σ.
+_PROPORTIONAL_RTOL = 1e-13
+
+
+class _DiskMatrices(NamedTuple):
+    """One disk on the solved coordinates: M, K₀, K₁, the force, the order and either a
+    constant damping matrix ``c`` or the modal ratios ``ratios`` (recomputed at each σ)."""
+
+    m: np.ndarray
+    k0: np.ndarray
+    k1: np.ndarray
+    c: np.ndarray | None
+    ratios: np.ndarray | None
+    f: np.ndarray
+    order: float
+
+
+def _disk_matrices(d: Structure, idx: np.ndarray, locked: bool, zeta: float | None,
+                   amplitude: float | None, damping_sigma: float | None) -> _DiskMatrices:
+    ix = np.ix_(idx, idx)
+    m, k0, k1 = d.mass[ix], d.stiffness0[ix], d.stiffness1[ix]
+    amp = d.forcing.amplitude if amplitude is None else amplitude
+    f = amp * d.forcing.complex_shape[idx]
+    order = float(d.forcing.order)
+    if locked:
+        r = (d.modal_damping[0] if d.modal_damping else 0.0) if zeta is None else zeta
+        ratios = np.full(idx.size, float(r))
+    elif d.damping is not None:
+        return _DiskMatrices(m, k0, k1, np.asarray(d.damping)[ix], None, f, order)
+    elif d.is_damped:
+        ratios = np.asarray(d.modal_damping, dtype=float)
+    else:
+        ratios = np.zeros(idx.size)
+    if damping_sigma is not None:
+        c = np.zeros_like(m)
+        if np.any(ratios):
+            w, phi = mass_normalised_modes(m, k0 + damping_sigma**2 * k1)
+            c = modal_damping_matrix(m, w, phi, ratios)
+        return _DiskMatrices(m, k0, k1, c, None, f, order)
+    return _DiskMatrices(m, k0, k1, None, ratios, f, order)
+
+
+def _modal_response(x: _DiskMatrices, sig: np.ndarray) -> np.ndarray | None:
+    """Exact response with the modal damping recomputed at every σ when K₁ = cM: the modes
+    of (K₀ + σ²K₁, M) are then those of (K₀, M) at every σ, with ω_r² = λ_r + cσ² (the
+    locked disk of stiffness mistuning). One eigen-solve per disk, every speed in one
+    formula. None when K₁ is not proportional to M."""
+    scale = float(np.max(np.abs(x.m)))
+    c1 = float(np.sum(x.k1 * x.m) / np.sum(x.m * x.m))
+    if np.max(np.abs(x.k1 - c1 * x.m)) > _PROPORTIONAL_RTOL * max(
+            float(np.max(np.abs(x.k1))), 1e-300 * scale):
+        return None
+    li = np.linalg.inv(np.linalg.cholesky(x.m))
+    lam, u = np.linalg.eigh(li @ x.k0 @ li.T)
+    phi = li.T @ u
+    w2 = np.clip(lam[None, :] + c1 * (sig * sig)[:, None], 0.0, None)
+    w = x.order * sig[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = (phi.T @ x.f)[None, :] / (w2 - w * w + 2j * x.ratios[None, :] * np.sqrt(w2) * w)
+    return q @ phi.T
+
+
+def _pole_residue_response(x: _DiskMatrices, sig: np.ndarray) -> np.ndarray | None:
+    """Exact response with a constant damping matrix C, all speeds in one formula.
+
+    With λ = iσ the dynamic matrix is a real quadratic Q(λ) = K₀ + λnC + λ²(n²M − K₁)
+    (D(σ) = Q(iσ)); shifted to a real λ₀ where Q is positive definite and linearised in
+    μ = 1/(λ − λ₀), one real eigen-solve of size 2s per disk gives
+    Z(σ) = Σ_r v_r μ_r w_r / (1 − μ_r(iσ − λ₀)) (docs/theory.md, "Fast mistuned response").
+    Coordinates are scaled by √M_ii first. None when no shift is positive definite or the
+    check at two speeds against the direct solve fails."""
+    s = 1.0 / np.sqrt(np.diag(x.m))
+    sc = s[:, None] * s[None, :]
+    n = x.m.shape[0]
+    q2 = sc * (x.order**2 * x.m - x.k1)
+    q1b = sc * (x.order * x.c)
+    k0 = sc * x.k0
+    top = float(np.max(sig))
+    for frac in (0.5, 0.2, 0.05, 0.01):
+        lam0 = frac * top
+        q0 = k0 + lam0 * q1b + lam0 * lam0 * q2
+        try:
+            lc = np.linalg.cholesky(q0)
+        except np.linalg.LinAlgError:
+            continue
+        break
+    else:
+        return None
+
+    def q0_solve(b):
+        return np.linalg.solve(lc.T, np.linalg.solve(lc, b))
+
+    g = np.zeros((2 * n, 2 * n))
+    g[:n, :n] = -q0_solve(q1b + 2.0 * lam0 * q2)
+    g[:n, n:] = -q0_solve(q2)
+    g[n:, :n] = np.eye(n)
+    mu, v = np.linalg.eig(g)
+    fs = s * x.f
+    rhs = np.zeros(2 * n, dtype=complex)
+    rhs[:n] = q0_solve(fs.real) + 1j * q0_solve(fs.imag)
+    try:
+        w = np.linalg.solve(v, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    t = 1j * sig - lam0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        z = ((mu * w)[None, :] / (1.0 - mu[None, :] * t[:, None])) @ v[n:, :].T
+    z *= s[None, :]
+    top_z = float(np.max(np.abs(z))) if np.all(np.isfinite(z)) else math.inf
+    if not math.isfinite(top_z):
+        return None
+    for k in {int(np.argmax(np.max(np.abs(z), axis=1))), sig.size // 2}:
+        om = x.order * sig[k]
+        dyn = x.k0 + sig[k] ** 2 * x.k1 - om * om * x.m + 1j * om * x.c
+        ref = np.linalg.solve(dyn, x.f)
+        if np.max(np.abs(ref - z[k])) > _FAST_CHECK_RTOL * max(top_z, 1e-300):
+            return None
+    return z
+
+
 def disk_response(disks: Structure | Sequence[Structure], sigma: Any, *, locked: bool = False,
-                  zeta: float | None = None, amplitude: float | None = None) -> np.ndarray:
+                  zeta: float | None = None, amplitude: float | None = None,
+                  damping_sigma: float | None = None, method: str = "auto") -> np.ndarray:
     """Complex amplitudes of every blade and absorber of (mistuned) disks over speeds.
 
-    (K(σ) − ω²M + iωC(σ)) Z = fF for each disk and σ, in stacked NumPy solves (module notes).
+    (K(σ) − ω²M + iωC)Z = fF for each disk and σ (module notes). With the modal damping
+    recomputed at every σ (the default) the response is the stacked solve, except where
+    K₁ = cM (the locked disk of blade-stiffness mistuning), whose modes do not depend on σ:
+    one eigen-solve per disk then gives every speed. With ``damping_sigma`` the damping
+    matrix of each disk is the modal one at that speed, held over the speeds, and every disk
+    is one pole–residue formula over all speeds (docs/theory.md, "Fast mistuned response").
+    Both fast forms equal the stacked solve to 1e-10 (tests/test_disk_mistuning.py); the
+    pole–residue form is also checked against a direct solve at two speeds on every call
+    and replaced by the stacked solve if it is off by more than 1e-9.
 
     Parameters
     ----------
@@ -506,6 +647,11 @@ def disk_response(disks: Structure | Sequence[Structure], sigma: Any, *, locked:
         :func:`~tunedimpact.analysis.structural_linear.locked_response`).
     amplitude : float, optional
         Force level f ≥ 0 (default each disk's).
+    damping_sigma : float, optional
+        σ_d ≥ 0: compute each disk's modal damping matrix at σ_d and hold it at every speed
+        (default None: recomputed at every σ). A disk with a given damping matrix keeps it.
+    method : {"auto", "direct"}
+        "auto": the fast forms where they apply; "direct": the stacked solve at every speed.
 
     Returns
     -------
@@ -524,48 +670,66 @@ def disk_response(disks: Structure | Sequence[Structure], sigma: Any, *, locked:
         raise ParameterError("sigma", sigma, "a one-dimensional grid of speeds")
     if zeta is not None:
         zeta = check_range("zeta", zeta, 0.0, 1.0, hi_open=True)
+    if amplitude is not None:
+        amplitude = check_range("amplitude", amplitude, 0.0)
+    if damping_sigma is not None:
+        d_sig = check_sigma(damping_sigma, name="damping_sigma")
+        if d_sig.ndim:
+            raise ParameterError("damping_sigma", damping_sigma, "one speed σ ≥ 0")
+        damping_sigma = float(d_sig)
+    if method not in RESPONSE_METHODS:
+        raise ParameterError("method", method, f"one of {', '.join(RESPONSE_METHODS)}")
     idx = np.array(ds[0].free if locked else range(ds[0].ndof))
     if locked and not ds[0].stops:
         raise ParameterError("locked", locked, "False for a disk without absorbers")
     n = idx.size
-    chunk = max(1, int(_CHUNK_BYTES // (16 * sig.size * n * n * 3)))
     out = np.empty((len(ds), sig.size, n), dtype=complex)
-    for c0 in range(0, len(ds), chunk):
-        part = ds[c0:c0 + chunk]
-        mass = np.stack([d.mass[np.ix_(idx, idx)] for d in part])
-        k = np.stack([d.stiffness(sig)[:, idx][:, :, idx] for d in part])
-        w = np.array([d.forcing.order for d in part])[:, None] * sig[None, :]
-        dyn = (k - (w * w)[..., None, None] * mass[:, None]).astype(complex)
-        if locked:
-            ratios = [(d.modal_damping[0] if d.modal_damping else 0.0) if zeta is None
-                      else zeta for d in part]
-            if any(ratios):
-                om, phi = _batched_modes(mass, k)
-                z = np.array(ratios)[:, None, None] * np.ones(om.shape)
-                mphi = mass[:, None] @ phi
-                c = (mphi * (2.0 * z * om)[..., None, :]) @ np.swapaxes(mphi, -1, -2)
-                dyn += 1j * w[..., None, None] * c
+    mats = [_disk_matrices(d, idx, locked, zeta, amplitude, damping_sigma) for d in ds]
+    rest = []
+    for i, x in enumerate(mats):
+        z = None
+        if method == "auto":
+            z = _modal_response(x, sig) if x.c is None else _pole_residue_response(x, sig)
+        if z is None:
+            rest.append(i)
         else:
-            modal = [i for i, d in enumerate(part) if d.damping is None and d.is_damped]
-            for i, d in enumerate(part):
-                if d.damping is not None:
-                    dyn[i] += 1j * w[i, :, None, None] * d.damping
-            if modal:  # the modal damping of all these disks in one batched eigen-solve
-                om, phi = _batched_modes(mass[modal], k[modal])
-                z = np.array([part[i].modal_damping for i in modal])[:, None, :]
-                mphi = mass[modal][:, None] @ phi
-                c = (mphi * (2.0 * z * om)[..., None, :]) @ np.swapaxes(mphi, -1, -2)
-                dyn[modal] += 1j * w[modal][..., None, None] * c
-        f = np.stack([d.forcing.amplitude * d.forcing.complex_shape[idx] if amplitude is None
-                      else check_range("amplitude", amplitude, 0.0)
-                      * d.forcing.complex_shape[idx] for d in part])
+            out[i] = z
+    chunk = max(1, int(_CHUNK_BYTES // (16 * sig.size * n * n * 3)))
+    for c0 in range(0, len(rest), chunk):
+        sel = rest[c0:c0 + chunk]
+        part = [mats[i] for i in sel]
+        mass = np.stack([x.m for x in part])
+        k = np.stack([ds[i].stiffness(sig)[:, idx][:, :, idx] for i in sel])
+        w = np.array([x.order for x in part])[:, None] * sig[None, :]
+        dyn = (k - (w * w)[..., None, None] * mass[:, None]).astype(complex)
+        for j, x in enumerate(part):
+            if x.c is not None:
+                dyn[j] += 1j * w[j, :, None, None] * x.c
+        modal = [j for j, x in enumerate(part) if x.c is None and np.any(x.ratios)]
+        if modal:  # the modal damping of all these disks in one batched eigen-solve
+            om, phi = _batched_modes(mass[modal], k[modal])
+            z = np.stack([part[j].ratios for j in modal])[:, None, :]
+            mphi = mass[modal][:, None] @ phi
+            c = (mphi * (2.0 * z * om)[..., None, :]) @ np.swapaxes(mphi, -1, -2)
+            dyn[modal] += 1j * w[modal][..., None, None] * c
+        f = np.stack([x.f for x in part])
         with np.errstate(divide="ignore", invalid="ignore"):
-            out[c0:c0 + len(part)] = sl._solve(dyn, np.broadcast_to(f[:, None, :], dyn.shape[:-1]))
+            out[sel] = sl._solve(dyn, np.broadcast_to(f[:, None, :], dyn.shape[:-1]))
     return out
 
 
 def whitehead_bound(n_blades: int) -> float:
     """Whitehead's bound (1 + √N)/2 on the amplification factor of one-DOF-per-blade disks.
+
+    Whitehead (1966, "Effect of mistuning on the vibration of turbo-machine blades induced
+    by wakes", J. Mech. Eng. Sci. 8, 15–21) derived it for blades with one degree of freedom
+    each and light damping, the same on every blade; Whitehead (1998, "The maximum factor
+    by which forced vibration of blades can increase due to mistuning", J. Eng. Gas
+    Turbines Power 120, 115–119) gave the conditions under which it is reached, for
+    aerodynamic and for mechanical coupling. It bounds the largest response over the
+    speeds (the amplification factor of :func:`amplification`), not the ratio at one
+    speed, and not disks with more than one coordinate per blade (free or impacting
+    absorbers).
 
     Parameters
     ----------
@@ -575,13 +739,54 @@ def whitehead_bound(n_blades: int) -> float:
     Returns
     -------
     float
+        (1 + √N)/2 ≥ 1, dimensionless.
     """
     n = check_range("n_blades", n_blades, 1.0)
     return 0.5 * (1.0 + math.sqrt(n))
 
 
+#: Share of the blade energy Σ|x_j|² at the peak speed that ``localised_blades`` counts.
+ENERGY_SHARE = 0.9
+# Disks per batch in amplification (bounds the memory of the complex amplitudes).
+_AMPLIFICATION_CHUNK = 32
+
+
+def localisation(x: Any, share: float = ENERGY_SHARE) -> tuple[np.ndarray, np.ndarray]:
+    """How many blades carry a response: participation number and energy count.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., N)
+        Blade amplitudes |x_j| (at the peak speed, say).
+    share : float
+        In (0, 1]: the share of Σ|x_j|² the energy count must reach (default 0.9).
+
+    Returns
+    -------
+    participation : ndarray, shape (...)
+        (Σ|x_j|²)²/Σ|x_j|⁴: N for equal amplitudes, 1 for one blade alone.
+    blades : ndarray of int, shape (...)
+        The fewest blades whose |x_j|² add up to ``share`` of Σ|x_j|².
+
+    Examples
+    --------
+    >>> p, b = localisation([[1.0, 1.0, 1.0, 1.0], [1.0, 0.0, 0.0, 0.0]])
+    >>> p.tolist(), b.tolist()
+    ([4.0, 1.0], [4, 1])
+    """
+    share = check_range("share", share, 0.0, 1.0, lo_open=True)
+    e = np.abs(np.asarray(x, dtype=float)) ** 2
+    total = e.sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        part = total**2 / np.sum(e * e, axis=-1)
+        cum = np.cumsum(np.sort(e, axis=-1)[..., ::-1], axis=-1) / total[..., None]
+    blades = np.argmax(cum >= share * (1.0 - 1e-12), axis=-1) + 1
+    return part, blades
+
+
 def amplification(disks: Sequence[Structure], tuned: Structure, sigma: Any, *,
-                  locked: bool = False, zeta: float | None = None) -> xr.Dataset:
+                  locked: bool = False, zeta: float | None = None,
+                  damping_sigma: float | None = None, method: str = "auto") -> xr.Dataset:
     """Amplification factors of mistuned disks: largest blade response over blades and speeds,
     over the tuned disk's largest blade response on the same speeds.
 
@@ -597,6 +802,11 @@ def amplification(disks: Sequence[Structure], tuned: Structure, sigma: Any, *,
         Absorbers held (one DOF per blade), as :func:`disk_response`.
     zeta : float, optional
         Locked modal damping, as :func:`disk_response`.
+    damping_sigma : float, optional
+        Hold each disk's modal damping at this σ, as :func:`disk_response` (the tuned disk
+        too).
+    method : {"auto", "direct"}
+        As :func:`disk_response`.
 
     Returns
     -------
@@ -604,36 +814,49 @@ def amplification(disks: Sequence[Structure], tuned: Structure, sigma: Any, *,
         On ``sample``: ``amplification`` A, ``blade`` (the blade of the maximum),
         ``sigma_peak`` (its speed), ``participation`` (the number of blades carrying the
         peak's blade energy, (Σ|x_j|²)²/Σ|x_j|⁴, N for a travelling wave, 1 for one
-        blade); attrs ``tuned_peak`` and ``whitehead_bound``.
+        blade) and ``localised_blades`` (the fewest blades holding 90 % of Σ|x_j|² at the
+        peak speed, :func:`localisation`); attrs ``tuned_peak`` and ``whitehead_bound``.
     """
     n, s = _disk(tuned)
     sig = np.atleast_1d(check_sigma(sigma, positive=True))
     blades = slice(None) if locked else slice(int(tuned.attrs["blade_coordinate"]), None, s)
-    xt = np.abs(disk_response(tuned, sig, locked=locked, zeta=zeta)[0][:, blades])
+    kw = {"locked": locked, "zeta": zeta, "damping_sigma": damping_sigma, "method": method}
+    xt = np.abs(disk_response(tuned, sig, **kw)[0][:, blades])
     ref = float(np.max(xt))
-    x = np.abs(disk_response(disks, sig, locked=locked, zeta=zeta)[:, :, blades])
-    flat = x.reshape(x.shape[0], -1)
-    at = np.argmax(flat, axis=1)
-    ks, js = np.unravel_index(at, x.shape[1:])
-    peak = x[np.arange(x.shape[0]), ks]  # (D, N) at the peak speed
-    e2 = np.sum(peak**2, axis=1)
-    part = e2**2 / np.sum(peak**4, axis=1)
+    ds_ = list(disks)
+    amp, js, ks, part, count = [], [], [], [], []
+    for c0 in range(0, len(ds_), _AMPLIFICATION_CHUNK):
+        x = np.abs(disk_response(ds_[c0:c0 + _AMPLIFICATION_CHUNK], sig, **kw)[:, :, blades])
+        flat = x.reshape(x.shape[0], -1)
+        at = np.argmax(flat, axis=1)
+        k, j = np.unravel_index(at, x.shape[1:])
+        pp, cc = localisation(x[np.arange(x.shape[0]), k])  # (D, N) at the peak speed
+        amp.append(flat[np.arange(flat.shape[0]), at] / ref)
+        js.append(j)
+        ks.append(k)
+        part.append(pp)
+        count.append(cc)
     dims = ("sample",)
     return xr.Dataset(
-        {"amplification": cf_variable(flat[np.arange(flat.shape[0]), at] / ref, dims,
-                                      "amplification factor"),
-         "blade": cf_variable(js, dims, "blade of the largest response"),
-         "sigma_peak": cf_variable(sig[ks], dims, "speed of the largest response"),
-         "participation": cf_variable(part, dims, "blades carrying the peak response")},
-        coords={"sample": cf_variable(np.arange(x.shape[0]), dims, "mistuning sample")},
+        {"amplification": cf_variable(np.concatenate(amp), dims, "amplification factor"),
+         "blade": cf_variable(np.concatenate(js), dims, "blade of the largest response"),
+         "sigma_peak": cf_variable(sig[np.concatenate(ks)], dims,
+                                   "speed of the largest response"),
+         "participation": cf_variable(np.concatenate(part), dims,
+                                      "blades carrying the peak response"),
+         "localised_blades": cf_variable(np.concatenate(count), dims,
+                                         "fewest blades holding 90 % of the peak energy")},
+        coords={"sample": cf_variable(np.arange(len(ds_)), dims, "mistuning sample")},
         attrs={"tuned_peak": ref, "whitehead_bound": whitehead_bound(n), "n_blades": n,
-               "locked": int(locked)},
+               "locked": int(locked),
+               "damping_sigma": math.nan if damping_sigma is None else float(damping_sigma)},
     )
 
 
 def mistuning_study(params: Any, n_blades: int, coupling: float, levels: Any, sigma: Any, *,
                     samples: int = 100, field: str = "stiffness", distribution: str = "normal",
-                    seed: int = 0, locked: bool = False, zeta: float | None = None
+                    seed: int = 0, locked: bool = False, zeta: float | None = None,
+                    damping_sigma: float | None = None, method: str = "auto"
                     ) -> xr.Dataset:
     """Amplification factor vs mistuning level: Monte Carlo over random mistuning samples.
 
@@ -664,11 +887,16 @@ def mistuning_study(params: Any, n_blades: int, coupling: float, levels: Any, si
         Absorbers held.
     zeta : float, optional
         Locked modal damping, as :func:`disk_response`.
+    damping_sigma : float, optional
+        Hold each disk's modal damping at this σ (as :func:`disk_response`).
+    method : {"auto", "direct"}
+        As :func:`disk_response`.
 
     Returns
     -------
     xarray.Dataset
-        ``amplification``, ``blade``, ``participation`` on (``level``, ``sample``), the
+        ``amplification``, ``blade``, ``participation``, ``localised_blades`` on
+        (``level``, ``sample``), the
         seeds on ``sample``; attrs as :func:`amplification`.
     """
     lv = np.atleast_1d(np.asarray(levels, dtype=float))
@@ -687,7 +915,8 @@ def mistuning_study(params: Any, n_blades: int, coupling: float, levels: Any, si
         disks = [bladed_disk(params, n_blades, coupling, Mistuning.random(
             n_blades, **{field: float(level)}, distribution=distribution, seed=int(seed) + i))
             for i in range(samples)]
-        out.append(amplification(disks, tuned, sigma, locked=locked, zeta=zeta))
+        out.append(amplification(disks, tuned, sigma, locked=locked, zeta=zeta,
+                                 damping_sigma=damping_sigma, method=method))
     ds = xr.concat(out, dim="level")
     ds = ds.assign_coords(
         level=cf_variable(lv, ("level",), f"mistuning level of {field} ({distribution})"),

@@ -10,6 +10,11 @@ shooting (:func:`periodic_orbit`, :func:`follow_branch`, :func:`bifurcating_orbi
 :func:`locate_bifurcations`. :func:`periodic_orbit`, :func:`saltation_matrix` and
 :func:`impact_lyapunov_exponent` also take a :class:`~tunedimpact.structures.LinearSystem` with
 any number of constraints (an impact sequence then says which constraint each impact hits).
+The pieces other analyses (continuation, operating maps) build on are public:
+:func:`symmetric_batch` (the σ-only work), :func:`matching_conditions` (H, r alone, for Newton
+iterations), :func:`batch_matching`, :func:`orbit_checks` (the checks and multipliers of
+given orbits), :func:`classify_multiplier`, and for the shooting :func:`flight_model`,
+:func:`impact_surfaces` and :func:`shooting_residual`.
 
 Symmetric orbits (paper Section 4)
 ----------------------------------
@@ -107,17 +112,26 @@ from ._orbitscan import no_interior_crossing, scan_flights, stationary_points
 __all__ = [
     "BIFURCATION_KINDS",
     "Orbit",
+    "SymmetricBatch",
     "SymmetricOrbit",
+    "batch_matching",
     "bifurcating_orbit",
     "bifurcations_dataset",
     "check_period",
+    "classify_multiplier",
+    "flight_model",
     "follow_branch",
     "impact_lyapunov_exponent",
+    "impact_surfaces",
     "locate_bifurcations",
+    "matching_conditions",
+    "orbit_checks",
     "orbit_curve",
     "periodic_orbit",
     "response_curve",
     "saltation_matrix",
+    "shooting_residual",
+    "symmetric_batch",
     "symmetric_orbit_arrays",
     "symmetric_orbits",
 ]
@@ -244,9 +258,9 @@ def _constraint_reset(con: Any, n: int) -> np.ndarray:
     return np.eye(2 * n) - (1.0 + con.restitution) * np.outer(uvec, cvec)
 
 
-def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
-    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
-    e = p.restitution
+def _paper_flight(p: Parameters, sig: np.ndarray, period: int):
+    """The closed-form flight of the paper's model at speeds ``sig``: modes, exponents,
+    Φ(Δ) and the forced response (the part of :func:`_batch` the matching conditions need)."""
     w, phi = modes(p, sig)  # (K,2), (K,2,2)
     zeta = np.asarray(p.damping)
     lam = -zeta * w + 1j * w * np.sqrt(1.0 - zeta**2)
@@ -268,6 +282,13 @@ def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
     for (r, c), blk in {(0, 0): a11, (0, 1): a12, (1, 0): a21, (1, 1): a22}.items():
         trans[:, 2 * r:2 * r + 2, 2 * c:2 * c + 2] = np.einsum("kij,kj,kjl->kil", phi, blk, phitm)
     sh = np.concatenate([zh, 1j * omega[:, None] * zh], axis=1)  # S, (K, 4)
+    return w, phi, zeta, lam, m, phitm, omega, span, zh, trans, sh
+
+
+def _batch(p: Parameters, sigma: np.ndarray, period: int) -> _Batch:
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
+    e = p.restitution
+    _, phi, _, lam, m, phitm, omega, span, zh, trans, sh = _paper_flight(p, sig, period)
     # N odd: s_p(τ₀ + Δ) = −s_p(τ₀), so s(τ₀+Δ) = Φ s₀ − (I + Φ) s_p(τ₀).
     ipf = np.eye(4) + trans
     p1 = np.stack([-np.einsum("kij,kj->ki", ipf, sh.real),
@@ -358,7 +379,12 @@ def _flight_coefficients(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray]
     Returns d (K, F, 2, N, m), referenced to τ₀, and the harmonic coefficients p
     (K, F, 2, N): z_i(τ) = Re Σ_k d_ik e^{λ_k(τ−τ₀)} + Re(p_i e^{iωτ}).
     """
-    f = forces[None, :, None, None]
+    return _flight_terms(b, np.broadcast_to(forces[None, :, None], r["v"].shape), r)
+
+
+def _flight_terms(b: _Batch, fk: np.ndarray, r: dict[str, np.ndarray]):
+    """:func:`_flight_coefficients` with the force level ``fk`` given per orbit (shape of v)."""
+    f = fk[..., None]
     eph = np.exp(1j * r["phase"])[..., None]  # (K,F,2,1)
     sh = b.sh[:, None, None, :]
     sp = (f * sh * eph).real
@@ -397,9 +423,13 @@ def _saltation(amat: np.ndarray, rmat: np.ndarray, stop: int, force: np.ndarray,
 
 def _multipliers(b: _Batch, forces: np.ndarray, r: dict[str, np.ndarray], which: np.ndarray):
     """Eigenvalues κ of the half map K = −SΦ(Δ), shape (K, F, 2, 2N), where ``which``."""
+    return _half_maps(b, np.broadcast_to(forces[None, :, None], r["v"].shape), r, which)
+
+
+def _half_maps(b: _Batch, f: np.ndarray, r: dict[str, np.ndarray], which: np.ndarray):
+    """:func:`_multipliers` with the force level ``f`` given per orbit (shape of v)."""
     n, j, e = b.ndof, b.stop, b.restitution
     v = r["v"]
-    f = np.broadcast_to(forces[None, :, None], v.shape)
     # The state just before the impact at −b: (−z₀, −z'₀ + (1+e) v u), z'_j⁻ = v.
     s_minus = -r["state0"]
     s_minus[..., n:] += ((1.0 + e) * v)[..., None] * b.direction
@@ -462,7 +492,15 @@ def _stability_flags(max_mult: np.ndarray, mats: np.ndarray, power: int):
 def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[str, np.ndarray]:
     """All orbit quantities for K speeds × F forces × 2 roots."""
     r = _roots(b, forces)
-    d, pc = _flight_coefficients(b, forces, r)
+    return _checks(b, np.broadcast_to(forces[None, :, None], r["v"].shape), r, stability)
+
+
+def _checks(b: _Batch, fk: np.ndarray, r: dict[str, np.ndarray], stability: bool,
+            flights: bool = True, flags: bool = True) -> dict[str, np.ndarray]:
+    """Flight checks, extrema and multipliers of the orbits ``r`` (arrays of shape (K, …)),
+    the force level ``fk`` per orbit; ``flights=False`` skips the flight scan,
+    ``flags=False`` the stable/neutral flags (the multipliers are still computed)."""
+    d, pc = _flight_terms(b, fk, r)
     shape = r["v"].shape
     n, j, gap = b.ndof, b.stop, b.gap
     t0 = r["phase"] / b.omega[:, None, None]
@@ -478,7 +516,7 @@ def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[
     peak = np.full((size, n), np.nan)
     loop = np.full(size, np.nan)
     loop_t = np.full(size, np.nan)
-    if sel.size:
+    if sel.size and flights:
         m = b.lam.shape[-1]
         lam = np.broadcast_to(b.lam[:, None, None, :], shape + (m,))
         flat = lambda a, *tail: np.ascontiguousarray(a.reshape((size, *tail))[sel])
@@ -505,7 +543,7 @@ def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[
         out.update(x0=s0[..., 0], xdot0=s0[..., 2], ydot0=s0[..., 3], peak_x=out["peak"][..., 0],
                    peak_y=out["peak"][..., 1], loop_y=out["loop"])
     if stability:
-        kap, kmat = _multipliers(b, forces, r, sign_ok)
+        kap, kmat = _half_maps(b, fk, r, sign_ok)
         # Sort by modulus, largest first, so multipliers[..., 0] decides stability.
         idx = np.argsort(-np.nan_to_num(np.abs(kap), nan=-1.0), axis=-1)
         kap = np.take_along_axis(kap, idx, axis=-1)
@@ -513,11 +551,173 @@ def _evaluate(b: _Batch, forces: np.ndarray, *, stability: bool = True) -> dict[
         out["half_map"] = kmat
         out["multipliers"] = kap**2
         out["max_multiplier"] = np.abs(kap[..., 0]) ** 2
-        stable, neutral, tol = _stability_flags(out["max_multiplier"], kmat, 2)
-        out["stable"] = exists & stable
-        out["neutral"] = exists & neutral
-        out["multiplier_tol"] = tol
+        if flags:
+            stable, neutral, tol = _stability_flags(out["max_multiplier"], kmat, 2)
+            out["stable"] = exists & stable
+            out["neutral"] = exists & neutral
+            out["multiplier_tol"] = tol
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# public hooks: the pieces the continuation and operating maps build on
+# ---------------------------------------------------------------------------------------
+#: The σ-only work of the symmetric orbits for K speeds (see :func:`symmetric_batch`).
+SymmetricBatch = _Batch
+
+
+def symmetric_batch(system: Parameters | Any, sigma: Any, period: int = 1) -> _Batch:
+    """The σ-only work of the symmetric orbits of a system, for every speed at once.
+
+    Parameters
+    ----------
+    system : Parameters or Structure
+        The paper's parameters (μ > 0) or a structure with the half-period symmetry.
+    sigma : array_like
+        Rotor speeds σ > 0, shape (K,).
+    period : int
+        Odd N (flights of N·T/2).
+
+    Returns
+    -------
+    SymmetricBatch
+        Φ(Δ), the forced response, the flight eigen-decomposition and the null space of
+        the matching conditions at every σ: the input of :func:`orbit_checks` and
+        :func:`batch_matching`. The same numbers as :func:`symmetric_orbit_arrays` uses.
+    """
+    make_batch, _, _ = _system_batch(system)
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
+    return make_batch(sig, check_period(period))
+
+
+def _stacked_matching(trans, sh, a_s, b_s, direction, e):
+    n = direction.shape[0]
+    a_t = -a_s.copy()
+    a_t[n:, 2 * n - 2] += (1.0 + e) * direction
+    hm = trans @ a_s - a_t
+    ipf = np.eye(2 * n) + trans
+    hm[:, :, 2 * n - 1] += -(ipf @ sh.real[..., None])[..., 0]
+    hm[:, :, 2 * n] += (ipf @ sh.imag[..., None])[..., 0]
+    rhs = -(trans @ b_s) - b_s
+    return hm, rhs
+
+
+def batch_matching(batch: _Batch) -> tuple[np.ndarray, np.ndarray]:
+    """The matching conditions H ξ = r at every speed of a batch.
+
+    Parameters
+    ----------
+    batch : SymmetricBatch
+        From :func:`symmetric_batch`.
+
+    Returns
+    -------
+    H : ndarray (K, 2N, 2N+1)
+        Coefficients of ξ = (z₀ without z_j, z'₀ without z'_j, v, a cos ωτ₀, a sin ωτ₀).
+    r : ndarray (K, 2N)
+        Right-hand sides; H and r do not depend on the force level.
+    """
+    return _stacked_matching(batch.trans, batch.sh, batch.a_s, batch.b_s, batch.direction,
+                             batch.restitution)
+
+
+def matching_conditions(system: Parameters | Any, sigma: Any, period: int = 1
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The matching conditions H ξ = r of the symmetric orbits at speeds σ, without the rest
+    of the σ-only work (the lean evaluation a Newton iteration needs).
+
+    Parameters
+    ----------
+    system : Parameters or Structure
+        As for :func:`symmetric_batch`.
+    sigma : array_like
+        σ > 0, shape (K,).
+    period : int
+        Odd N.
+
+    Returns
+    -------
+    H : ndarray (K, 2N, 2N+1)
+    r : ndarray (K, 2N)
+        As :func:`batch_matching` of :func:`symmetric_batch` (for the paper's parameters the
+        same Φ(Δ) and forced response, the null space and flight data left out).
+    """
+    if _is_structure(system):
+        return batch_matching(symmetric_batch(system, sigma, period))
+    system.require_impacting()
+    sig = np.atleast_1d(check_sigma(sigma, positive=True)).astype(float).ravel()
+    out = _paper_flight(system, sig, check_period(period))
+    a_s, b_s = _layout(2, 1, 1.0, system.restitution)
+    return _stacked_matching(out[9], out[10], a_s, b_s, impact_direction(system),
+                             system.restitution)
+
+
+def orbit_checks(batch: _Batch, force: Any, state0: Any, v: Any, phase: Any, *,
+                 stability: bool = True, flights: bool = True, flags: bool = True
+                 ) -> dict[str, np.ndarray]:
+    """Flight checks, peaks and multipliers of given symmetric orbits, one per speed of a batch.
+
+    The quantities :func:`symmetric_orbit_arrays` reports for the roots of the matching
+    conditions, for orbits given by their state instead (continued ones, say), with the same
+    code: non-penetration (Eq. 16) by the guaranteed crossing search, peaks and the interior
+    loop from the zeros of the velocities, the half map with saltation, its eigenvalues and
+    the stable/neutral rule.
+
+    Parameters
+    ----------
+    batch : SymmetricBatch
+        The σ-only work at K speeds (:func:`symmetric_batch`).
+    force : array_like
+        Force level (forcing amplitude) of each orbit, shape (K,) or scalar, ≥ 0.
+    state0 : array_like (K, 2N)
+        State just after the impact at +b.
+    v : array_like (K,)
+        Constrained velocity just before the impact at −b.
+    phase : array_like (K,)
+        Forcing phase ωτ₀ at the +b impact (rad).
+    stability : bool
+        Compute the half map, multipliers and flags.
+    flights : bool
+        Scan the flights (``physical``, ``peak``, ``loop``); False leaves them unscanned
+        (``physical`` False, ``peak``/``loop`` NaN).
+    flags : bool
+        With ``stability``: also the stable/neutral flags (False: the half map and its
+        eigenvalues only, e.g. for a test function on the multipliers).
+
+    Returns
+    -------
+    dict of ndarray
+        Shape (K, …): ``t0``, ``sign_ok``, ``physical``, ``peak`` (K, N), ``loop``,
+        ``loop_t``; with ``stability`` also ``kappa`` (K, 2N, largest modulus first),
+        ``half_map`` (K, 2N, 2N), ``multipliers``, ``max_multiplier``, ``stable``,
+        ``neutral``, ``multiplier_tol``.
+    """
+    k = batch.sigma.size
+    nn = 2 * batch.ndof
+    r = {"state0": np.asarray(state0, dtype=float).reshape(k, 1, 1, nn),
+         "v": np.asarray(v, dtype=float).reshape(k, 1, 1),
+         "phase": np.asarray(phase, dtype=float).reshape(k, 1, 1)}
+    fk = np.broadcast_to(np.asarray(force, dtype=float).reshape(-1, 1, 1), (k, 1, 1))
+    out = _checks(batch, fk, r, stability, flights, flags)
+    return {key: val.reshape((k, *val.shape[3:])) for key, val in out.items()
+            if isinstance(val, np.ndarray) and val.ndim >= 3}
+
+
+def classify_multiplier(kappa: complex) -> str:
+    """The bifurcation of the symmetric orbits where the half-map eigenvalue κ is critical.
+
+    Parameters
+    ----------
+    kappa : complex
+        Eigenvalue of the half map K on (or at) the unit circle (μ = κ²).
+
+    Returns
+    -------
+    str
+        ``"fold"`` (κ = +1), ``"symmetry_breaking"`` (κ = −1), ``"period_doubling"``
+        (κ = ±i) or ``"neimark_sacker"`` (any other complex κ).
+    """
+    return _classify(complex(kappa))
 
 
 # ---------------------------------------------------------------------------------------
@@ -1578,6 +1778,69 @@ def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float, cons=No
         jac[rows, m * i:m * i + m] += blk_a
         jac[rows, m * nxt:m * nxt + m] += blk_b
     return res, jac
+
+
+def flight_model(system: Any, sigma: float | None = None) -> FlightModel:
+    """The exact flight of a system at σ (cached): the shooting's building block.
+
+    Parameters
+    ----------
+    system : Parameters, Structure or LinearSystem
+        A LinearSystem is used as it is (σ unused).
+    sigma : float, optional
+        σ > 0 for Parameters or a Structure.
+
+    Returns
+    -------
+    tunedimpact.engine.flight.FlightModel
+    """
+    return _flight_model(system, sigma)
+
+
+def impact_surfaces(system: LinearSystem) -> list:
+    """The impact surfaces c·z = b of a system's constraints, as the shooting uses them.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        E.g. ``flight_model(...).system``.
+
+    Returns
+    -------
+    list
+        One surface per constraint: ``keep`` (the state components that are unknowns, the
+        surface fixing the other), ``state(kept, side)`` (the full state on the surface at
+        side ±1), ``gap``, ``gap_rate``, ``bound(side)``.
+    """
+    return _surfaces(system)
+
+
+def shooting_residual(flight: FlightModel, unknowns: np.ndarray, stops: Any,
+                      period_time: float, constraints: Any = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Residual and exact Jacobian of the periodicity conditions of an impact sequence.
+
+    Parameters
+    ----------
+    flight : FlightModel
+        From :func:`flight_model`.
+    unknowns : ndarray (k, 2N)
+        Per impact its time τᵢ and the post-impact state without the component its
+        surface fixes (:func:`impact_surfaces` ``keep``).
+    stops : sequence of int
+        Side (±1) of each impact.
+    period_time : float
+        The orbit's period (the last impact is followed by the first one period later).
+    constraints : sequence of int, optional
+        The constraint each impact hits (default: all the first).
+
+    Returns
+    -------
+    residual : ndarray (2N·k,)
+    jacobian : ndarray (2N·k, 2N·k)
+    """
+    cons = None if constraints is None else np.asarray(constraints, dtype=np.int64)
+    return _shooting_residual(flight, unknowns, stops, period_time, cons)
 
 
 def _free_coordinate(sysm: LinearSystem) -> int:

@@ -3,7 +3,11 @@
 The study engine (:mod:`tunedimpact.studies.study`) runs analyses by name from its registry
 :data:`~tunedimpact.studies.study.ANALYSES` and imports none of them; this module, imported by
 the package ``__init__``, adds the analyses of this folder to it: ``peak_response``,
-``bifurcation`` and ``symmetric_orbit``. Each registers a check of its sweep and options (raising
+``bifurcation``, ``symmetric_orbit`` and ``disk_mistuning`` (the Monte Carlo of a bladed
+disk's amplification factor, :mod:`tunedimpact.analysis.mistuning`: ``[structure] builder =
+"bladed_disk"`` with a ``sample`` grid axis), ``operating_point`` and ``basins`` (the
+brute-force operating map and basins of attraction, :mod:`tunedimpact.analysis.operating_map`).
+Each registers a check of its sweep and options (raising
 :class:`~tunedimpact.studies.study.SpecError` naming the key), the outputs per point, the
 compute function and its extra coordinates. ``peak_response`` and ``symmetric_orbit`` also
 run on any structure with symmetric two-sided stops (a spec's ``[structure]`` table), their
@@ -250,6 +254,110 @@ def _orbit_compute(p: Parameters | Structure, sigma, sweep: dict, options: dict)
     return out
 
 
+# -- disk_mistuning: Monte Carlo over mistuning samples of a bladed disk -------------------
+_MC_MODELS = ("locked", "free", "impacting")
+
+
+def _mc_models(options: dict) -> tuple[str, ...]:
+    names = tuple(m.strip() for m in str(options["models"]).split(",") if m.strip())
+    if not names or any(m not in _MC_MODELS for m in names) or len(set(names)) != len(names):
+        raise SpecError("options.models", options["models"],
+                        f"a comma-separated list of distinct models from {', '.join(_MC_MODELS)}")
+    return names
+
+
+def _mc_check(sweep: dict, options: dict) -> tuple[str, ...]:
+    from .mistuning import DAMPING_MODES
+
+    models = _mc_models(options)
+    _study_sweep_sigma(sweep)
+    z = options["locked_damping"]
+    if not (z == -1.0 or 0.0 <= z < 1.0):
+        raise SpecError("options.locked_damping", z, "in [0, 1), or -1 for the disk's ζ₁")
+    if options["damping"] not in DAMPING_MODES:
+        raise SpecError("options.damping", options["damping"], f"one of {DAMPING_MODES}")
+    if options["damping"] == "fixed" and not 0.0 <= options["damping_sigma"] <= 1e6:
+        raise SpecError("options.damping_sigma", options["damping_sigma"],
+                        "a speed σ in [0, 1e6] with damping = fixed")
+    if "impacting" in models:
+        if not 0.0 < options["impact_sigma"] <= 1e6:
+            raise SpecError("options.impact_sigma", options["impact_sigma"],
+                            "the speed σ in (0, 1e6] of the impacting simulations")
+        for key, lo in (("transient_periods", 0), ("record_periods", 2),
+                        ("impacts_per_period", 1)):
+            if not lo <= options[key] <= MAX_PERIODS:
+                raise SpecError(f"options.{key}", options[key],
+                                f"an integer in [{lo}, {MAX_PERIODS}]")
+    return models
+
+
+def _mc_outputs(sweep: dict, options: dict, structure=None) -> dict:
+    models = _mc_check(sweep, options)
+    if structure is None or structure.attrs.get("structure") != "bladed_disk" or \
+            structure.attrs.get("sector") != "paper_blade":
+        raise SpecError("structure.builder", None if structure is None else
+                        structure.attrs.get("structure"),
+                        'bladed_disk for analysis "disk_mistuning" (with [grid] sample = … '
+                        "for the samples)")
+    if "locked" in models and not structure.stops:
+        raise SpecError("options.models", options["models"], "without locked for a disk "
+                        "without absorbers")
+    s = ((), ())
+    outs = {"seed": (*s, cf_attrs("seed of the sample's mistuning (-1: not random)"))}
+    what = {"locked": "absorbers locked (linear)", "free": "absorbers free (linear)",
+            "impacting": f"impacting, simulated at σ = {options['impact_sigma']:g}"}
+    for m in models:
+        outs[f"amplification_{m}"] = (*s, cf_attrs(
+            f"amplification factor, {what[m]}: largest blade |x_j| over the tuned disk's"))
+        outs[f"blade_{m}"] = (*s, cf_attrs(f"blade of the largest response, {what[m]}"))
+        outs[f"participation_{m}"] = (*s, cf_attrs(
+            f"blades carrying the peak response (Σx²)²/Σx⁴, {what[m]}"))
+        outs[f"localised_blades_{m}"] = (*s, cf_attrs(
+            f"fewest blades holding 90 % of the peak energy, {what[m]}"))
+        outs[f"tuned_peak_{m}"] = (*s, cf_attrs(f"tuned disk's largest |x_j|, {what[m]}",
+                                                "psi0"))
+        if m != "impacting":
+            outs[f"sigma_peak_{m}"] = (*s, cf_attrs(f"speed of the largest response, "
+                                                    f"{what[m]}", "omega0"))
+    if "impacting" in models:
+        outs["peak_change_impacting"] = (*s, cf_attrs(
+            "relative change of the largest |x_j| from the first to the second half of the "
+            "record (the larger of the sample's and the tuned disk's)"))
+        outs["settled_impacting"] = (*s, cf_attrs(
+            "both records settled: halves within 2 %, none cut short, transient at least "
+            "4/(2πζ) periods (0/1)"))
+        outs["impacts_impacting"] = (*s, cf_attrs("impacts in the record, all absorbers"))
+        outs["absorbers_impacting"] = (*s, cf_attrs("absorbers that impacted in the record"))
+    return outs
+
+
+def _mc_compute(st, sigma, sweep: dict, options: dict) -> dict:
+    from .mistuning import impacting_sample, linear_sample, sample_seed, tuned_disk
+
+    models = _mc_models(options)
+    tuned = tuned_disk(st)
+    z = None if options["locked_damping"] == -1.0 else options["locked_damping"]
+    out: dict = {"seed": float(sample_seed(st))}
+    for m in models:
+        if m == "impacting":
+            r = impacting_sample(st, options["impact_sigma"],
+                                 transient_periods=options["transient_periods"],
+                                 record_periods=options["record_periods"],
+                                 impacts_per_period=options["impacts_per_period"], tuned=tuned)
+            out.update({"peak_change_impacting": r["peak_change"],
+                        "settled_impacting": r["settled"],
+                        "impacts_impacting": r["impacts"],
+                        "absorbers_impacting": r["impacting_blades"]})
+        else:
+            r = linear_sample(st, _study_sweep_sigma(sweep), locked=m == "locked",
+                              zeta=z if m == "locked" else None, damping=options["damping"],
+                              damping_sigma=options["damping_sigma"], tuned=tuned)
+            out[f"sigma_peak_{m}"] = r["sigma_peak"]
+        for k in ("amplification", "blade", "participation", "localised_blades", "tuned_peak"):
+            out[f"{k}_{m}"] = float(r[k])
+    return out
+
+
 def _register() -> None:
     register_analysis(Analysis(
         "peak_response", _peak_compute, _peak_outputs, needs_sigma=False,
@@ -265,6 +373,58 @@ def _register() -> None:
     register_analysis(Analysis(
         "symmetric_orbit", _orbit_compute, _orbit_outputs, needs_sigma=True,
         options={"period": 1}, coords=None, structures=True,
+    ))
+    register_analysis(Analysis(
+        "disk_mistuning", _mc_compute, _mc_outputs, needs_sigma=False,
+        options={"models": "locked,free", "locked_damping": -1.0, "damping": "every_speed",
+                 "damping_sigma": 0.0, "impact_sigma": 0.0, "transient_periods": 800,
+                 "record_periods": 200, "impacts_per_period": 100},
+        coords=None, sweep_keys=("sigma",), structures=True,
+    ))
+    _register_maps()
+
+
+def _map_check(options: dict) -> None:
+    from .orbits import check_period
+
+    if not 0 <= options["transient_impacts"] <= MAX_TRANSIENT_IMPACTS:
+        raise SpecError("options.transient_impacts", options["transient_impacts"],
+                        f"an integer in [0, {MAX_TRANSIENT_IMPACTS}]")
+    if not 4 <= options["record_impacts"] <= MAX_RECORD_IMPACTS:
+        raise SpecError("options.record_impacts", options["record_impacts"],
+                        f"an integer in [4, {MAX_RECORD_IMPACTS}]")
+    try:
+        check_period(options["period"])
+    except ParameterError as exc:
+        raise SpecError("options.period", options["period"], exc.allowed) from None
+
+
+def _map_outputs(sweep: dict, options: dict, structure=None) -> dict:
+    from .operating_map import _op_outputs
+
+    _map_check(options)
+    return _op_outputs(sweep, options, structure)
+
+
+def _basins_outputs(sweep: dict, options: dict, structure=None) -> dict:
+    from .operating_map import _basin_outputs
+
+    _map_check(options)
+    return _basin_outputs(sweep, options, structure)
+
+
+def _register_maps() -> None:
+    """The brute-force operating map and basins (tunedimpact.analysis.operating_map)."""
+    from .operating_map import _basin_compute, _basin_coords, _op_compute, _op_coords
+
+    opts = {"transient_impacts": 1000, "record_impacts": 200, "period": 1}
+    register_analysis(Analysis(
+        "operating_point", _op_compute, _map_outputs, needs_sigma=True,
+        options=dict(opts), coords=_op_coords, structures=True,
+    ))
+    register_analysis(Analysis(
+        "basins", _basin_compute, _basins_outputs, needs_sigma=True, options=dict(opts),
+        coords=_basin_coords, sweep_keys=("y0", "ydot0"), structures=True,
     ))
 
 

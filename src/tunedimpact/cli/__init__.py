@@ -19,6 +19,7 @@ from . import disk as _disk
 from . import figure as _figure
 from . import linear as _linear
 from . import orbits as _orbits
+from . import optimize as _optimize
 from . import peak as _peak
 from . import reproduce as _reproduce
 from . import simulate as _simulate

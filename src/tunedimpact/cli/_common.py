@@ -302,7 +302,8 @@ def with_parameter_options(command):
     return wrapper
 
 
-def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:
+def inputs_from_cli(design: Path | None = None, *, flexible: bool = False,
+                    **overrides: Any) -> DesignFile:
     """Resolve a design file and/or option overrides into a :class:`~tunedimpact.structures.units.DesignFile`.
 
     Parameters
@@ -310,6 +311,10 @@ def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:
     design : Path or None
         TOML design file; without it, unspecified parameters take the :class:`Parameters`
         defaults (the paper's reference set).
+    flexible : bool
+        Whether the command takes a flexible blade's design file (``structure =
+        "flexible_blade"``: ``linear``, ``simulate``, ``peak``); otherwise such a file is
+        refused in one line.
     **overrides
         Any of ``mass_ratio``, ``alpha``, ``delta``, ``tuning`` or ``gamma``, ``order``,
         ``restitution``, ``force``, ``zeta1``, ``zeta2``, ``impact_law``; ``None`` means not
@@ -336,6 +341,15 @@ def inputs_from_cli(design: Path | None = None, **overrides: Any) -> DesignFile:
         loaded = load_design(design)
     else:
         loaded = DesignFile(Parameters())
+    if loaded.blade is not None:
+        if not flexible:
+            raise UserError(f"--design {design}: a flexible_blade design file is read by "
+                            "'linear', 'simulate' and 'peak' only")
+        if given:
+            name = sorted(given)[0].replace("_", "-")
+            raise UserError(f"--{name}: the parameter options change the paper's blade; "
+                            f"set the flexible blade's fields in {design} instead")
+        return loaded
     p = loaded.parameters
     changes: dict[str, Any] = {}
     for key in ("mass_ratio", "alpha", "delta", "order", "restitution", "force", "impact_law"):

@@ -71,7 +71,8 @@ def continue_command(
         "--step", help="First arclength step (scaled), 1e-9 to 1 (default 1e-3).")] = None,
     curve: Annotated[str | None, typer.Option(
         "--curve", help="Continue this codimension-one point in two parameters (--parameter "
-        "and --second): grazing_saddle_node, grazing_loop, fold or symmetry_breaking.")
+        "and --second): grazing_saddle_node, grazing_loop, fold, symmetry_breaking, "
+        "period_doubling or neimark_sacker.")
     ] = None,
     second: Annotated[str, typer.Option("--second", help="Second parameter of --curve.")
                       ] = "force",
@@ -343,3 +344,153 @@ def _plot(ds, p1: str, p2: str | None, path: Path) -> None:
     fig.tight_layout()
     save_figure(fig, path, dpi=150, bbox_inches=None)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# tunedimpact map
+# ---------------------------------------------------------------------------------------
+_MAP_OPTIONS = {"parameters": "--second", "parameters[1]": "--second",
+                "bounds[0]": "--sigma-min/--sigma-max", "bounds[0].low": "--sigma-min",
+                "bounds[0].high": "--sigma-max", "bounds[1]": "--second-min/--second-max",
+                "bounds[1].low": "--second-min", "bounds[1].high": "--second-max",
+                "grid": "--points/--second-points", "levels": "--levels",
+                "scan_points": "--scan-points", "period": "--period"}
+
+
+@app.command("map")
+@with_parameter_options
+def map_command(
+    inputs: dict | None = None,
+    design_file: Annotated[Path | None, typer.Argument(
+        help="Design file (TOML) with a \\[design] or \\[parameters] table (as --design).",
+        show_default=False)] = None,
+    second: Annotated[str, typer.Option(
+        "--second", help="The map's second parameter beside σ: force, tuning, restitution, "
+        "mass_ratio, …")] = "force",
+    sigma_min: Annotated[float, typer.Option("--sigma-min", help="Lowest rotor speed σ.")
+                         ] = 0.30,
+    sigma_max: Annotated[float, typer.Option("--sigma-max", help="Highest rotor speed σ.")
+                         ] = 0.40,
+    second_min: Annotated[float | None, typer.Option(
+        "--second-min", help="Lowest value of --second (default: for force 0.001, else "
+        "0.9 × the design's).")] = None,
+    second_max: Annotated[float | None, typer.Option(
+        "--second-max", help="Highest value of --second (default: for force 0.012, else "
+        "1.1 × the design's).")] = None,
+    points: Annotated[int, typer.Option("--points", help="Grid points along σ, 2 to 2000.")
+                      ] = 200,
+    second_points: Annotated[int, typer.Option(
+        "--second-points", help="Grid points along --second, 2 to 2000.")] = 200,
+    levels: Annotated[int, typer.Option(
+        "--levels", help="Levels of --second where curves are seeded, 1 to 50.")] = 5,
+    no_curves: Annotated[bool, typer.Option(
+        "--no-curves", help="Regions only (no continued curves).")] = False,
+    period: Annotated[int, typer.Option("--period", help="N (odd): flights of N·T/2.")] = 1,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the map (netCDF).")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write a PNG of the map.")
+                    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Operating map in (σ, --second): where the system stays non-impacting, where impacts
+    are required, where a stable symmetric impacting orbit exists or coexists with the
+    non-impacting response (hysteresis), and where none is stable (chaos, chatter,
+    one-sided motion); the region boundaries continued as grazing, fold and
+    symmetry-breaking curves, with their codimension-two points.
+    """
+    import time
+
+    from ..analysis.operating_map import REGIONS, operating_map
+    from ..outputs import check_file
+    from ..structures.parameters import ParameterError
+
+    if design_file is not None:
+        if inputs.get("design") is not None:
+            raise UserError("--design: not with a DESIGN argument (give one of them)")
+        inputs = {**inputs, "design": design_file}
+    for option, value in (("--points", points), ("--second-points", second_points)):
+        budget.check_size(option, value, 2, 2000)
+    budget.check_size("--levels", levels, 1, 50)
+    budget.check_size("--period", period, 1, budget.MAX_ORBIT_PERIOD)
+    if period % 2 == 0:
+        raise UserError(f"--period = {period} is not valid: must be odd (1, 3, 5, ...)")
+    params, _design = parameters_from_cli(**inputs)
+    from ..analysis.continuation import continuation_parameters
+
+    names = [n for n in continuation_parameters(params) if n != "sigma"]
+    if second not in names:
+        raise UserError(f"--second = {second!r} is not valid: must be one of {', '.join(names)}")
+    here = _current(params, second, None)
+    lo2 = second_min if second_min is not None else (0.001 if second == "force" else 0.9 * here)
+    hi2 = second_max if second_max is not None else (0.012 if second == "force" else 1.1 * here)
+    if out is not None:
+        check_file(out, "--out", "netcdf")
+    if plot is not None:
+        check_file(plot, "--plot", "image")
+    t0 = time.perf_counter()
+    try:
+        ds = operating_map(params, ("sigma", second), ((sigma_min, sigma_max), (lo2, hi2)),
+                           grid=(points, second_points), period=period,
+                           curves=not no_curves, levels=levels)
+    except ParameterError as exc:
+        option = _MAP_OPTIONS.get(exc.field)
+        if option is None:
+            raise
+        raise UserError(f"{option}{str(exc)[len(exc.field):]}") from None
+    seconds = time.perf_counter() - t0
+    counts = np.bincount(ds["region"].values.ravel(), minlength=len(REGIONS))
+    result: dict[str, Any] = {
+        "system": params.to_attrs(), "parameters": ["sigma", second],
+        "grid": [points, second_points], "seconds": seconds,
+        "region_fractions": {r: float(c) / counts.sum() for r, c in zip(REGIONS, counts,
+                                                                        strict=True)},
+        "curves": [], "codim2": [],
+    }
+    if not no_curves:
+        for i in range(ds.sizes["curve"]):
+            a, b = ds["curve_sigma"].values[i], ds[f"curve_{second}"].values[i]
+            ok = np.isfinite(a)
+            result["curves"].append({
+                "kind": str(ds["curve_kind"].values[i]), "points": int(ok.sum()),
+                "sigma_range": [float(a[ok].min()), float(a[ok].max())],
+                f"{second}_range": [float(b[ok].min()), float(b[ok].max())],
+                "stop_reason": str(ds["curve_stop_reason"].values[i])})
+        for i in range(ds.sizes["codim2"]):
+            result["codim2"].append({"kind": str(ds["codim2_kind"].values[i]),
+                                     "sigma": float(ds["codim2_sigma"].values[i]),
+                                     second: float(ds[f"codim2_{second}"].values[i])})
+    if out is not None:
+        from ..figures import write_dataset
+
+        write_dataset(ds, out)
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from ..figures import save_figure
+        from ..figures.maps import plot_operating_map
+
+        save_figure(plot_operating_map(ds), plot)
+    if as_json:
+        print_json("map", {**result, "out": str(out) if out else None,
+                           "plot": str(plot) if plot else None}, [out, plot])
+        return
+    console = make_console()
+    t = Table(title=f"Operating map in (sigma, {second}), {points} x {second_points} grid, "
+                    f"{seconds:.1f} s")
+    t.add_column("region")
+    t.add_column("fraction of the grid")
+    for r, frac in result["region_fractions"].items():
+        t.add_row(r, f"{100 * frac:.1f} %")
+    print_table(console, t)
+    if result["curves"]:
+        t = Table(title="Continued boundary curves")
+        for col in ("kind", "points", "sigma range", f"{second} range"):
+            t.add_column(col)
+        for c in result["curves"]:
+            t.add_row(c["kind"], str(c["points"]),
+                      f"{c['sigma_range'][0]:.6g} – {c['sigma_range'][1]:.6g}",
+                      f"{c[f'{second}_range'][0]:.6g} – {c[f'{second}_range'][1]:.6g}")
+        print_table(console, t)
+    for f in (out, plot):
+        if f is not None:
+            console.print(f"wrote {f}")

@@ -9,6 +9,7 @@ call :mod:`tunedimpact.analysis.cyclic` and print its numbers unchanged.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -47,13 +48,15 @@ _MAX_SAMPLES = 100_000
 _MAX_SOLVES = 100_000_000
 _FIELDS = ("stiffness", "tuning", "mass_ratio", "restitution", "gap")
 
-BladesOpt = Annotated[int, typer.Option("--blades", "-N", help="Number of blades N, 1 to 512.")]
-CouplingOpt = Annotated[float, typer.Option(
+BladesOpt = Annotated[int | None, typer.Option(
+    "--blades", "-N", help="Number of blades N, 1 to 512 (default the design file's \\[disk] "
+    "n_blades, else 24).")]
+CouplingOpt = Annotated[float | None, typer.Option(
     "--coupling", help="Blade-to-blade coupling κ through the disk (over the blade spring), "
-    "0 to 1e6.")]
-WaveOpt = Annotated[str, typer.Option(
+    "0 to 1e6 (default the design file's \\[disk], else 0.05).")]
+WaveOpt = Annotated[str | None, typer.Option(
     "--wave", help="Engine-order wave: backward (blade j forced by f·cos(nστ − 2πnj/N)) or "
-    "forward.")]
+    "forward (default the design file's \\[disk], else backward).")]
 SigmaMinOpt = Annotated[float | None, typer.Option("--sigma-min", help="Lower end of the σ range.")]
 SigmaMaxOpt = Annotated[float | None, typer.Option("--sigma-max", help="Upper end of the σ range.")]
 
@@ -63,24 +66,33 @@ def _num(x: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _disk(inputs: dict, blades: int, coupling: float, wave: str):
-    """The loaded design file and the tuned disk of its parameters (one line on bad input)."""
+def _disk(inputs: dict, blades: int | None, coupling: float | None, wave: str | None):
+    """The loaded design file and the tuned disk of its parameters (one line on bad input):
+    N, κ and the wave from the options, else the design file's [disk] table, else 24,
+    0.05, backward. Returns (loaded, disk, (N, κ, wave))."""
     from ..structures.bladed_disk import MAX_BLADES, bladed_disk
     from ..structures.parameters import ParameterError
 
+    loaded = inputs_from_cli(**inputs)
+    table = loaded.disk
+    if blades is None:
+        blades = table.n_blades if table is not None else 24
+    if coupling is None:
+        coupling = table.coupling if table is not None else 0.05
+    if wave is None:
+        wave = table.wave if table is not None else "backward"
     budget.check_size("--blades", blades, 1, MAX_BLADES)
     if not math.isfinite(coupling) or not 0.0 <= coupling <= 1e6:
         raise UserError(f"--coupling = {coupling!r} is out of range: must be in [0, 1e6]")
     if wave not in ("backward", "forward"):
         raise UserError(f"--wave = {wave!r} is not valid: must be backward or forward")
-    loaded = inputs_from_cli(**inputs)
     try:
         disk = bladed_disk(loaded.parameters, blades, coupling, wave=wave)
     except ParameterError as exc:
         if exc.field == "order":  # a fractional order cannot travel round a disk
             raise UserError(f"--order{str(exc)[len(exc.field):]}") from None
         raise
-    return loaded, disk
+    return loaded, disk, (int(blades), float(coupling), str(wave))
 
 
 def _range(lo: float | None, hi: float | None, default: tuple[float, float]) -> tuple[float, float]:
@@ -100,9 +112,9 @@ def _range(lo: float | None, hi: float | None, default: tuple[float, float]) -> 
 @with_parameter_options
 def disk_linear_command(
     inputs: dict | None = None,
-    blades: BladesOpt = 24,
-    coupling: CouplingOpt = 0.05,
-    wave: WaveOpt = "backward",
+    blades: BladesOpt = None,
+    coupling: CouplingOpt = None,
+    wave: WaveOpt = None,
     sigma_min: SigmaMinOpt = None,
     sigma_max: SigmaMaxOpt = None,
     speed: SpeedOpt = None,
@@ -126,7 +138,7 @@ def disk_linear_command(
 
     if diagram not in ("campbell", "zzenf"):
         raise UserError(f"--diagram = {diagram!r} is not valid: must be campbell or zzenf")
-    loaded, disk = _disk(inputs, blades, coupling, wave)
+    loaded, disk, (blades, coupling, wave) = _disk(inputs, blades, coupling, wave)
     p, phys = loaded.parameters, loaded.design
     lo, hi = _range(sigma_min, sigma_max, loaded.sigma_range or (0.0, math.inf))
     sig = [float(s) for s in (sigma_from_cli(speed, phys) if speed else loaded.sigmas)]
@@ -280,54 +292,99 @@ def _default_grid(disk, p) -> tuple[float, float]:
 @with_parameter_options
 def disk_mistuning_command(
     inputs: dict | None = None,
-    blades: BladesOpt = 24,
-    coupling: CouplingOpt = 0.05,
-    wave: WaveOpt = "backward",
+    blades: BladesOpt = None,
+    coupling: CouplingOpt = None,
+    wave: WaveOpt = None,
     level: Annotated[list[float] | None, typer.Option(
         "--level", help="Mistuning level in [0, 1]: standard deviation (normal) or "
-        "half-width (uniform) of the relative deviations. Repeat for several.")] = None,
-    field: Annotated[str, typer.Option(
+        "half-width (uniform) of the relative deviations. Repeat for several (default the "
+        "design file's \\[disk] mistuning_level, else 0.02).")] = None,
+    field: Annotated[str | None, typer.Option(
         "--field", help="Mistuned property: stiffness, tuning, mass_ratio, restitution or "
-        "gap.")] = "stiffness",
-    distribution: Annotated[str, typer.Option(
-        "--distribution", help="normal or uniform.")] = "normal",
-    samples: Annotated[int, typer.Option(
-        "--samples", help=f"Mistuning samples per level, 1 to {_MAX_SAMPLES}.")] = 100,
-    seed: Annotated[int, typer.Option(
-        "--seed", help="Seed of the first sample (sample i uses seed + i), >= 0.")] = 0,
+        "gap (default the design file's, else stiffness).")] = None,
+    distribution: Annotated[str | None, typer.Option(
+        "--distribution", help="normal or uniform (default the design file's, else "
+        "normal).")] = None,
+    samples: Annotated[int | None, typer.Option(
+        "--samples", help=f"Mistuning samples per level, 1 to {_MAX_SAMPLES} (default the "
+        "design file's, else 100).")] = None,
+    seed: Annotated[int | None, typer.Option(
+        "--seed", help="Seed of the first sample (sample i uses seed + i), >= 0 (default "
+        "the design file's, else 0).")] = None,
     absorbers: Annotated[str, typer.Option(
-        "--absorbers", help="free (impact absorbers moving, linear) or locked (held: one "
-        "coordinate per blade, Whitehead's model).")] = "free",
+        "--absorbers", help="free (impact absorbers moving, linear), locked (held: one "
+        "coordinate per blade, Whitehead's model) or impacting (the whole disk simulated "
+        "with impacts at --impact-speed).")] = "free",
     zeta: Annotated[float | None, typer.Option(
         "--zeta", help="With --absorbers locked: modal damping ratio in [0, 1) of the "
         "locked modes (default ζ₁).")] = None,
+    damping: Annotated[str, typer.Option(
+        "--damping", help="Linear models: every_speed (modal damping recomputed at every "
+        "σ, exact) or tuned_peak (held at the tuned disk's peak speed: one formula per "
+        "disk, much faster with free absorbers).")] = "every_speed",
+    impact_speed: Annotated[str | None, typer.Option(
+        "--impact-speed", help="With --absorbers impacting: the rotor speed of the "
+        "simulations (σ or with a unit, e.g. '900 rpm'; default the design file's "
+        "operating speed).")] = None,
+    periods: Annotated[int, typer.Option(
+        "--periods", help="With --absorbers impacting: forcing periods simulated per disk "
+        "(the last fifth recorded), 10 to 100000.")] = 1000,
     sigma_min: SigmaMinOpt = None,
     sigma_max: SigmaMaxOpt = None,
     points: Annotated[int, typer.Option(
         "--points", help=f"Speeds in the σ range, 2 to {_MAX_POINTS}.")] = 1001,
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Run as a resumable study into this Zarr store (the study "
+        "engine: Dask workers, a stored sample dimension with its seeds; run again to "
+        "resume).")] = None,
+    workers: Annotated[int, typer.Option(
+        "--workers", help="With --out: worker processes (1: serial; 0: one per core).")] = 1,
+    overwrite: Annotated[bool, typer.Option(
+        "--overwrite", help="With --out: replace a store that tunedimpact made.")] = False,
     plot: Annotated[Path | None, typer.Option(
         "--plot", help="Write the amplification factor vs mistuning level (PNG, PDF, SVG).")
     ] = None,
+    figure: Annotated[str, typer.Option(
+        "--figure", help="What --plot draws: percentiles (50/95/99 % and the largest vs "
+        "level) or distribution (one violin per level).")] = "percentiles",
     as_json: JsonOpt = False,
 ) -> None:
-    """Linear Monte Carlo of mistuned disks: the amplification factor (largest blade
-    response over blades and speeds, over the tuned disk's) per mistuning level — median,
-    95 %, 99 % and largest sample — beside Whitehead's bound (1 + √N)/2.
+    """Monte Carlo of mistuned disks: the amplification factor (largest blade response over
+    blades and speeds, over the tuned disk's) per mistuning level — median, 95 %, 99 % and
+    largest sample, the blade and localisation of the worst — beside Whitehead's bound
+    (1 + √N)/2.
 
     The disk needs damping (--zeta1/--zeta2, or --zeta when locked). The σ range defaults
     to the design file's, else to one that holds the tuned disk's resonance of the excited
     nodal diameter (absorbers free) and the locked blade's, the same for both absorber
-    states.
+    states. --absorbers impacting simulates every sample at one speed (the disk's damping
+    makes the record settle; the share of settled samples is reported). With --out the
+    samples are a resumable study (`tunedimpact study` on a written spec does the same).
     """
     from ..analysis import cyclic as cy
-    from ..outputs import check_file
+    from ..outputs import check_file, check_store
     from ..structures.bladed_disk import DISTRIBUTIONS
     from ..structures.parameters import ParameterError
 
-    levels = [0.02] if not level else list(level)
+    loaded, disk, (blades, coupling, wave) = _disk(inputs, blades, coupling, wave)
+    table = loaded.disk
+    if level is None:
+        level = [table.mistuning_level if table is not None and table.mistuning_level
+                 else 0.02]
+    levels = list(level)
+    field = field or (table.mistuning_field if table is not None else "stiffness")
+    if distribution is None:
+        distribution = "normal"
+        if table is not None and table.mistuning_distribution in DISTRIBUTIONS:
+            distribution = table.mistuning_distribution
+    samples = samples if samples is not None else (
+        table.mistuning_samples if table is not None else 100)
+    seed = seed if seed is not None else (table.mistuning_seed if table is not None else 0)
     for v in levels:
         if not math.isfinite(v) or not 0.0 <= v <= 1.0:
             raise UserError(f"--level = {v!r} is out of range: must be in [0, 1]")
+    if len(set(levels)) != len(levels):
+        raise UserError(f"--level = {levels!r} is not valid: must be distinct levels")
     if field not in _FIELDS:
         raise UserError(f"--field = {field!r} is not valid: must be one of {', '.join(_FIELDS)}")
     if distribution not in DISTRIBUTIONS:
@@ -336,8 +393,12 @@ def disk_mistuning_command(
     budget.check_size("--samples", samples, 1, _MAX_SAMPLES)
     if seed < 0:
         raise UserError(f"--seed = {seed!r} is out of range: must be an integer >= 0")
-    if absorbers not in ("free", "locked"):
-        raise UserError(f"--absorbers = {absorbers!r} is not valid: must be free or locked")
+    if absorbers not in ("free", "locked", "impacting"):
+        raise UserError(f"--absorbers = {absorbers!r} is not valid: must be free, locked or "
+                        "impacting")
+    if damping not in ("every_speed", "tuned_peak"):
+        raise UserError(f"--damping = {damping!r} is not valid: must be every_speed or "
+                        "tuned_peak")
     locked = absorbers == "locked"
     if zeta is not None:
         if not locked:
@@ -345,11 +406,18 @@ def disk_mistuning_command(
         if not math.isfinite(zeta) or not 0.0 <= zeta < 1.0:
             raise UserError(f"--zeta = {zeta!r} is out of range: must be in [0, 1)")
     budget.check_size("--points", points, 2, _MAX_POINTS)
-    solves = len(levels) * samples * points
+    budget.check_size("--periods", periods, 10, 100_000)
+    solves = len(levels) * samples * (points if absorbers != "impacting" else periods // 10)
     if solves > _MAX_SOLVES:
         raise UserError(f"--level × --samples × --points = {solves} disk solves is out of "
                         f"range: must be at most {_MAX_SOLVES}")
-    loaded, disk = _disk(inputs, blades, coupling, wave)
+    max_workers = budget.MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if not 0 <= workers <= max_workers:
+        raise UserError(f"--workers = {workers} is out of range: must be in [0, {max_workers}]")
+    if out is None and (workers != 1 or overwrite):
+        opt = f"--workers = {workers}" if workers != 1 else "--overwrite"
+        raise UserError(f"{opt} is not valid: must be given with --out (a run without a "
+                        "store is serial and writes nothing)")
     p = loaded.parameters
     # Undamped, a peak is as tall as the grid lets it come near the resonance: the ratio of
     # two such peaks measures the grid, not the mistuning.
@@ -359,8 +427,26 @@ def disk_mistuning_command(
     if not locked and p.damping == (0.0, 0.0):
         raise UserError("--zeta1/--zeta2 = 0 is out of range: the disk needs damping, must be "
                         "in (0, 1) (e.g. --zeta1 0.01 --zeta2 0.01)")
+    if figure not in ("percentiles", "distribution"):
+        raise UserError(f"--figure = {figure!r} is not valid: must be percentiles or "
+                        "distribution")
     if plot is not None:
         check_file(plot, "--plot", "image")
+    if out is not None:
+        check_store(out, "--out", overwrite=overwrite, fmt="zarr")  # before any work
+    impact_sigma = None
+    if absorbers == "impacting":
+        if impact_speed is not None:
+            impact_sigma = float(sigma_from_cli([impact_speed], loaded.design,
+                                                "--impact-speed")[0])
+        elif len(loaded.sigmas) == 1:
+            impact_sigma = loaded.sigmas[0]
+        else:
+            raise UserError("--impact-speed is missing: must be given with --absorbers "
+                            "impacting (the design file gives no single operating speed)")
+        if not 0.0 < impact_sigma <= 1e6:
+            raise UserError(f"--impact-speed = {impact_speed!r} is out of range: must be a "
+                            "speed σ in (0, 1e6]")
     default = loaded.sigma_range if loaded.sigma_range and math.isfinite(
         loaded.sigma_range[1]) else None
     if default is None and (sigma_min is None or sigma_max is None):
@@ -371,40 +457,179 @@ def disk_mistuning_command(
     if math.isinf(hi):
         raise UserError(f"--sigma-max = {hi!r} is out of range: must be finite")
     sig = np.linspace(lo, hi, points)
+    run = {"p": p, "blades": blades, "coupling": coupling, "wave": wave, "levels": levels,
+           "field": field, "distribution": distribution, "samples": samples, "seed": seed,
+           "absorbers": absorbers, "zeta": zeta, "damping": damping, "sig": sig,
+           "impact_sigma": impact_sigma, "periods": periods, "figure": figure}
     try:
-        ds = cy.mistuning_study(p, blades, coupling, levels, sig, samples=samples,
-                                field=field, distribution=distribution, seed=seed,
-                                locked=locked, zeta=zeta)
+        if out is not None:
+            ds = _mistuning_store(run, out, workers, overwrite)
+        elif absorbers == "impacting":
+            ds = _mistuning_impacting(run)
+        else:
+            d_sig = None
+            if damping == "tuned_peak":
+                from ..analysis.mistuning import damping_speed
+
+                d_sig = damping_speed(disk, sig, locked=locked, zeta=zeta, damping=damping)
+            ds = cy.mistuning_study(p, blades, coupling, levels, sig, samples=samples,
+                                    field=field, distribution=distribution, seed=seed,
+                                    locked=locked, zeta=zeta, damping_sigma=d_sig)
     except ParameterError as exc:
         # A deviation the design cannot take (e.g. e + r_j outside [0, 1]): name the options.
-        if exc.field.startswith("mistuning."):
+        if exc.field.startswith(("mistuning.", "structure.mistuning")):
             raise UserError(f"--level/--field: {exc}") from None
         raise
+    _report_mistuning(ds, run, out, plot, as_json, lo, hi, points)
+
+
+def _mistuning_spec(run: dict) -> dict:
+    """The ``disk_mistuning`` study spec of a ``disk mistuning`` run."""
+    p = run["p"]
+    model = run["absorbers"]
+    structure = {"builder": "bladed_disk", "mass_ratio": p.mass_ratio, "alpha": p.alpha,
+                 "delta": p.delta, "tuning": p.tuning, "order": float(p.order),
+                 "restitution": p.restitution, "force": p.force, "zeta1": p.damping[0],
+                 "zeta2": p.damping[1], "impact_law": p.impact_law,
+                 "n_blades": float(run["blades"]), "coupling": run["coupling"],
+                 "wave": run["wave"], "mistuning_distribution": run["distribution"],
+                 "mistuning_seed": float(run["seed"])}
+    sig = run["sig"]
+    options: dict[str, Any] = {"models": model, "damping": run["damping"]}
+    if run["zeta"] is not None:
+        options["locked_damping"] = run["zeta"]
+    if model == "impacting":
+        options.update(impact_sigma=run["impact_sigma"],
+                       transient_periods=run["periods"] - run["periods"] // 5,
+                       record_periods=run["periods"] // 5)
+    return {"analysis": "disk_mistuning",
+            "title": f"disk mistuning: N = {run['blades']}, {run['field']}, {model}",
+            "structure": structure,
+            "grid": {f"mistuning_{run['field']}": run["levels"],
+                     "sample": {"start": 0, "stop": run["samples"] - 1,
+                                "num": run["samples"]}},
+            "sweep": {"sigma": {"start": float(sig[0]), "stop": float(sig[-1]),
+                                "num": int(sig.size)}},
+            "options": options}
+
+
+def _mistuning_store(run: dict, out: Path, workers: int, overwrite: bool):
+    """Run the samples as a resumable study; the result in mistuning_study's layout."""
+    import xarray as xr
+
+    from ..studies.spec import SpecError
+    from ..studies.study import make_executor, parse_spec, run_study
+    from ._common import lazy_progress
+
+    spec = parse_spec(_mistuning_spec(run))
+    console = make_console(stderr=True)
+    try:
+        with lazy_progress("disk_mistuning", math.prod(spec.shape), console) as bar, \
+                make_executor(workers or None) as ex:
+            ds = run_study(spec, out, executor=ex, overwrite=overwrite,
+                           progress=bar,
+                           log=lambda line: console.print(line))
+    except SpecError as exc:
+        if exc.field != "store":
+            raise
+        # a store of another run: name the option the user gave
+        raise UserError(f"--out = {str(out)!r} is not valid: must be a store of this same "
+                        "run (it holds another: give another --out, or --overwrite)") from None
+    m = run["absorbers"]
+    dim = f"mistuning_{run['field']}"
+    failed = int((ds["status"] != 0).sum())
+    if failed:
+        first = str(ds["message"].values[ds["status"].values != 0][0])
+        raise UserError(f"--out: {failed} samples failed in {out} (first: {first})")
+    res = xr.Dataset({k: ds[f"{k}_{m}"] for k in ("amplification", "blade", "participation",
+                                                 "localised_blades")
+                      if f"{k}_{m}" in ds})
+    if f"sigma_peak_{m}" in ds:
+        res["sigma_peak"] = ds[f"sigma_peak_{m}"]
+    if m == "impacting":
+        res["settled"] = ds["settled_impacting"]
+    res = res.rename({dim: "level"}).assign_coords(seed=("sample", ds["seed"].values[0]))
+    return res.assign_attrs(tuned_peak=float(ds[f"tuned_peak_{m}"].values.flat[0]),
+                            whitehead_bound=float(0.5 * (1 + math.sqrt(run["blades"]))),
+                            n_blades=run["blades"], locked=int(m == "locked"),
+                            field=run["field"], distribution=run["distribution"])
+
+
+def _mistuning_impacting(run: dict):
+    """The impacting Monte Carlo in this process (no store)."""
+    import xarray as xr
+
+    from ..analysis.mistuning import impacting_sample
+    from ..structures.bladed_disk import Mistuning, bladed_disk
+
+    p, n = run["p"], run["blades"]
+    tuned = bladed_disk(p, n, run["coupling"], wave=run["wave"])
+    rows = {k: np.zeros((len(run["levels"]), run["samples"]))
+            for k in ("amplification", "blade", "participation", "localised_blades", "settled")}
+    tuned_peak = math.nan
+    for i, lv in enumerate(run["levels"]):
+        for s in range(run["samples"]):
+            mis = Mistuning.random(n, **{run["field"]: lv}, distribution=run["distribution"],
+                                   seed=run["seed"] + s)
+            d = bladed_disk(p, n, run["coupling"], mis, wave=run["wave"])
+            r = impacting_sample(d, run["impact_sigma"],
+                                 transient_periods=run["periods"] - run["periods"] // 5,
+                                 record_periods=run["periods"] // 5, tuned=tuned)
+            tuned_peak = r["tuned_peak"]
+            for k in rows:
+                rows[k][i, s] = r[k]
+    dims = ("level", "sample")
+    return xr.Dataset({k: (dims, v) for k, v in rows.items()},
+                      coords={"level": list(run["levels"]),
+                              "seed": ("sample", run["seed"] + np.arange(run["samples"]))},
+                      attrs={"tuned_peak": tuned_peak,
+                             "whitehead_bound": float(0.5 * (1 + math.sqrt(n))),
+                             "n_blades": n, "locked": 0, "field": run["field"],
+                             "distribution": run["distribution"]})
+
+
+def _report_mistuning(ds, run: dict, out: Path | None, plot: Path | None, as_json: bool,
+                      lo: float, hi: float, points: int) -> None:
     a = ds["amplification"].values  # (level, sample)
+    levels = run["levels"]
     rows = []
     for i, lv in enumerate(levels):
         k = int(np.argmax(a[i]))
-        rows.append({
+        worst = {"seed": int(ds["seed"].values[k]), "blade": int(ds["blade"].values[i, k]),
+                 "participation": float(ds["participation"].values[i, k]),
+                 "localised_blades": int(ds["localised_blades"].values[i, k])}
+        if "sigma_peak" in ds:
+            worst["sigma"] = float(ds["sigma_peak"].values[i, k])
+        row = {
             "level": float(lv),
             "median": float(np.percentile(a[i], 50)),
             "p95": float(np.percentile(a[i], 95)),
             "p99": float(np.percentile(a[i], 99)),
             "max": float(a[i].max()),
             "mean": float(a[i].mean()),
+            "stderr": float(a[i].std(ddof=1) / math.sqrt(a[i].size)) if a[i].size > 1
+            else None,
             "above_bound": int(np.sum(a[i] > ds.attrs["whitehead_bound"])),
-            "worst": {"seed": int(ds["seed"].values[k]),
-                      "blade": int(ds["blade"].values[i, k]),
-                      "sigma": float(ds["sigma_peak"].values[i, k]),
-                      "participation": float(ds["participation"].values[i, k])},
+            "median_localised_blades": float(np.median(ds["localised_blades"].values[i])),
+            "worst": worst,
             "amplification": [float(x) for x in a[i]],
-        })
-    out: dict[str, Any] = {
+        }
+        if "settled" in ds:
+            row["settled"] = float(np.mean(ds["settled"].values[i]))
+        rows.append(row)
+    p = run["p"]
+    result: dict[str, Any] = {
         "parameters": p.to_attrs(),
-        "n_blades": blades, "coupling": float(coupling), "wave": wave,
-        "field": field, "distribution": distribution, "samples": samples, "seed": seed,
-        "absorbers": absorbers, "zeta": zeta, "sigma_range": [float(lo), float(hi)],
-        "points": points, "tuned_peak": float(ds.attrs["tuned_peak"]),
+        "n_blades": run["blades"], "coupling": float(run["coupling"]), "wave": run["wave"],
+        "field": run["field"], "distribution": run["distribution"],
+        "samples": run["samples"], "seed": run["seed"], "absorbers": run["absorbers"],
+        "zeta": run["zeta"], "damping": run["damping"],
+        "sigma_range": [float(lo), float(hi)], "points": points,
+        "impact_sigma": run["impact_sigma"],
+        "periods": run["periods"] if run["absorbers"] == "impacting" else None,
+        "tuned_peak": float(ds.attrs["tuned_peak"]),
         "whitehead_bound": float(ds.attrs["whitehead_bound"]),
+        "store": None if out is None else str(out),
         "levels": rows,
     }
     if plot is not None:
@@ -416,25 +641,288 @@ def disk_mistuning_command(
         from ..figures import disk as fd
         from ..figures import save_figure
 
-        fig = fd.plot_amplification(ds)
+        fig = (fd.plot_amplification_distribution(ds) if run["figure"] == "distribution"
+               else fd.plot_amplification(ds))
         save_figure(fig, plot)
         plt.close(fig)
     if as_json:
-        print_json("disk mistuning", out, [plot])
+        print_json("disk mistuning", result, [out, plot])
         return
     console = make_console()
-    t = Table(title=f"Amplification factor of {samples} mistuned disks per level "
-                    f"({field}, {distribution}, seeds {seed}…{seed + samples - 1})",
-              caption=f"N={blades}, κ={coupling:g}, absorbers {absorbers}, σ in "
-                      f"[{lo:.6g}, {hi:.6g}] ({points} speeds); Whitehead bound "
-                      f"(1+√N)/2={out['whitehead_bound']:.6g}")
-    for col in ("level", "median", "95 %", "99 %", "max", "worst blade", "worst σ",
-                "> bound"):
+    where = (f"σ = {run['impact_sigma']:.6g}, {run['periods']} periods simulated"
+             if run["absorbers"] == "impacting" else
+             f"σ in [{lo:.6g}, {hi:.6g}] ({points} speeds)")
+    t = Table(title=f"Amplification factor of {run['samples']} mistuned disks per level "
+                    f"({run['field']}, {run['distribution']}, seeds {run['seed']}…"
+                    f"{run['seed'] + run['samples'] - 1})",
+              caption=f"N={run['blades']}, κ={run['coupling']:g}, absorbers "
+                      f"{run['absorbers']}, {where}; Whitehead bound (1+√N)/2="
+                      f"{result['whitehead_bound']:.6g} (one coordinate per blade)")
+    cols = ["level", "median", "95 %", "99 %", "max", "worst blade", "worst σ",
+            "blades (90 %)", "> bound"]
+    if "settled" in ds:
+        cols.append("settled")
+    for col in cols:
         t.add_column(col, justify="right")
     for r in rows:
-        t.add_row(f"{r['level']:g}", f"{r['median']:.6g}", f"{r['p95']:.6g}",
-                  f"{r['p99']:.6g}", f"{r['max']:.6g}", str(r["worst"]["blade"]),
-                  f"{r['worst']['sigma']:.6g}", str(r["above_bound"]))
+        cells = [f"{r['level']:g}", f"{r['median']:.6g}", f"{r['p95']:.6g}",
+                 f"{r['p99']:.6g}", f"{r['max']:.6g}", str(r["worst"]["blade"]),
+                 f"{r['worst']['sigma']:.6g}" if "sigma" in r["worst"] else "",
+                 f"{r['median_localised_blades']:g}", str(r["above_bound"])]
+        if "settled" in r:
+            cells.append(f"{100 * r['settled']:.0f} %")
+        t.add_row(*cells)
     print_table(console, t)
+    if out is not None:
+        console.print(f"wrote {out}")
     if plot is not None:
         console.print(f"wrote {plot}")
+
+
+@disk_app.command("simulate")
+@with_parameter_options
+def disk_simulate_command(
+    inputs: dict | None = None,
+    blades: BladesOpt = None,
+    coupling: CouplingOpt = None,
+    wave: WaveOpt = None,
+    speed: Annotated[str | None, typer.Option(
+        "--speed", help="Rotor speed: σ or with a unit ('900 rpm'; needs a physical "
+        "design). Default the design file's operating speed.")] = None,
+    level: Annotated[float | None, typer.Option(
+        "--level", help="Mistuning level in [0, 1] of this disk (default the design "
+        "file's \\[disk] mistuning_level, else 0: tuned).")] = None,
+    field: Annotated[str | None, typer.Option(
+        "--field", help="Mistuned property: stiffness, tuning, mass_ratio, restitution or "
+        "gap (default the design file's, else stiffness).")] = None,
+    distribution: Annotated[str | None, typer.Option(
+        "--distribution", help="normal, uniform or alternating (default the design "
+        "file's, else normal).")] = None,
+    seed: Annotated[int | None, typer.Option(
+        "--seed", help="Seed of the random mistuning, >= 0 (default the design file's "
+        "mistuning_seed, else 0).")] = None,
+    periods: Annotated[int, typer.Option(
+        "--periods", help="Forcing periods simulated from rest, 10 to 100000; the last "
+        "--record of them are read.")] = 1000,
+    record: Annotated[int | None, typer.Option(
+        "--record", help="Periods recorded at the end, 2 to --periods (default a fifth).")
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulate the whole disk with impacts (one constraint pair per absorber: impacts,
+    chatter and sticking on every blade) from rest at one speed; per blade the largest
+    |x_j| and |y_j| over the recorded periods and its impacts, the blade of the largest
+    response and how many blades carry it, and whether the record has settled (its two
+    halves within 2 %; the disk needs damping for that).
+    """
+    from ..analysis import cyclic as cy
+    from ..analysis.mistuning import SETTLED_TOLERANCE, dwell_periods, impacting_peaks
+    from ..structures.bladed_disk import DESIGN_DISTRIBUTIONS, Mistuning, bladed_disk
+    from ..structures.parameters import ParameterError
+
+    loaded, tuned, (blades, coupling, wave) = _disk(inputs, blades, coupling, wave)
+    table = loaded.disk
+    level = level if level is not None else (table.mistuning_level if table is not None
+                                             else 0.0)
+    field = field or (table.mistuning_field if table is not None else "stiffness")
+    distribution = distribution or (table.mistuning_distribution if table is not None
+                                    else "normal")
+    seed = seed if seed is not None else (table.mistuning_seed if table is not None else 0)
+    if not math.isfinite(level) or not 0.0 <= level <= 1.0:
+        raise UserError(f"--level = {level!r} is out of range: must be in [0, 1]")
+    if field not in _FIELDS:
+        raise UserError(f"--field = {field!r} is not valid: must be one of {', '.join(_FIELDS)}")
+    if distribution not in DESIGN_DISTRIBUTIONS:
+        raise UserError(f"--distribution = {distribution!r} is not valid: must be one of "
+                        f"{', '.join(DESIGN_DISTRIBUTIONS)}")
+    if seed < 0:
+        raise UserError(f"--seed = {seed!r} is out of range: must be an integer >= 0")
+    budget.check_size("--periods", periods, 10, 100_000)
+    record = periods // 5 if record is None else record
+    if not 2 <= record <= periods:
+        raise UserError(f"--record = {record!r} is out of range: must be in [2, {periods}]")
+    if speed is not None:
+        sigma = float(sigma_from_cli([speed], loaded.design)[0])
+    elif len(loaded.sigmas) == 1:
+        sigma = loaded.sigmas[0]
+    else:
+        raise UserError("--speed is missing: must be given (σ, or a speed with a unit; the "
+                        "design file gives no single operating speed)")
+    if not 0.0 < sigma <= 1e6:
+        raise UserError(f"--speed = {speed!r} is out of range: must be a speed σ in (0, 1e6]")
+    mis = None
+    if level:
+        kw = {field: level}
+        mis = (Mistuning.alternating(blades, **kw) if distribution == "alternating" else
+               Mistuning.random(blades, **kw, distribution=distribution, seed=seed))
+    try:
+        disk = bladed_disk(loaded.parameters, blades, coupling, mis, wave=wave)
+    except ParameterError as exc:
+        if exc.field.startswith("mistuning."):
+            raise UserError(f"--level/--field: {exc}") from None
+        raise
+    import time
+
+    t0 = time.perf_counter()
+    r = impacting_peaks(disk, sigma, transient_periods=periods - record,
+                        record_periods=record)
+    elapsed = time.perf_counter() - t0
+    x = r["peaks"]
+    part, count = cy.localisation(x)
+    j = int(np.argmax(x))
+    settled = (r["status"] == "T_END" and r["peak_change"] <= SETTLED_TOLERANCE
+               and periods - record >= dwell_periods(disk))
+    rpm = None
+    if loaded.design is not None:
+        from ..structures.units import speed_from_sigma
+
+        rpm = float(speed_from_sigma(sigma, loaded.design, "rpm"))
+    out: dict[str, Any] = {
+        "parameters": loaded.parameters.to_attrs(),
+        "n_blades": blades, "coupling": coupling, "wave": wave,
+        "mistuning": disk.attrs["mistuning"], "sigma": sigma, "rpm": rpm,
+        "periods": periods, "record_periods": record,
+        "blades": [{"blade": i, "x_max": float(x[i]),
+                    "y_max": float(r["absorber_peaks"][i]) if i < r["absorber_peaks"].size
+                    else None, "impacts": int(r["impacts"][i])} for i in range(blades)],
+        "x_max": float(x[j]), "blade_max": j, "participation": float(part),
+        "localised_blades": int(count), "impacts_record": int(r["impacts"].sum()),
+        "impacts_transient": r["transient_impacts"],
+        "peak_change": float(r["peak_change"]), "settled": bool(settled),
+        "simulation_status": r["status"], "elapsed_s": round(elapsed, 3),
+    }
+    if as_json:
+        print_json("disk simulate", out)
+        return
+    console = make_console()
+    t = Table(title=f"Disk of {blades} blades with impacts at σ = {sigma:.6g}"
+                    + (f" ({rpm:.1f} rpm)" if rpm is not None else "")
+                    + f": the last {record} of {periods} forcing periods")
+    for col in ("blade", "max |x_j|", "max |y_j|", "impacts"):
+        t.add_column(col, justify="right")
+    for b in out["blades"]:
+        t.add_row(str(b["blade"]), f"{b['x_max']:.6g}",
+                  "" if b["y_max"] is None else f"{b['y_max']:.6g}", str(b["impacts"]))
+    print_table(console, t)
+    console.print(f"κ = {coupling:g}, mistuning: {disk.attrs['mistuning']}; largest |x| = "
+                  f"{x[j]:.6g} on blade {j}; {count} blades hold 90 % of Σx² "
+                  f"(participation {part:.3g}); {out['impacts_record']} impacts in the record; "
+                  f"{'settled' if settled else 'NOT settled'} (the record halves differ by "
+                  f"{100 * r['peak_change']:.2g} %, tolerance {100 * SETTLED_TOLERANCE:g} %; "
+                  f"transient {periods - record} periods, needs "
+                  f"{dwell_periods(disk):.4g} = 4/(2πζ))",
+                  soft_wrap=True)
+
+
+@disk_app.command("worst-case")
+@with_parameter_options
+def disk_worst_case_command(
+    inputs: dict | None = None,
+    blades: BladesOpt = None,
+    coupling: CouplingOpt = None,
+    level: Annotated[float | None, typer.Option(
+        "--level", help="Bound on the blade-stiffness deviations |δ_j| ≤ level, in (0, 0.5] "
+        "(default the design file's \\[disk] mistuning_level, else 0.02).")] = None,
+    absorbers: Annotated[str, typer.Option(
+        "--absorbers", help="locked (Whitehead's model; modal damping recomputed at every "
+        "speed) or free (linear; modal damping of each pattern held at the tuned disk's "
+        "peak speed).")] = "locked",
+    zeta: Annotated[float | None, typer.Option(
+        "--zeta", help="With --absorbers locked: modal damping ratio in (0, 1) (default ζ₁).")
+    ] = None,
+    samples: Annotated[int, typer.Option(
+        "--samples", help="Uniform Monte Carlo samples within the bound first (their two "
+        "worst start the optimiser), 0 to 100000.")] = 200,
+    starts: Annotated[int, typer.Option(
+        "--starts", help="Random optimiser starts besides those, 0 to 100.")] = 2,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of samples and starts, >= 0.")] = 0,
+    sigma_min: SigmaMinOpt = None,
+    sigma_max: SigmaMaxOpt = None,
+    points: Annotated[int, typer.Option(
+        "--points", help="Speeds in the σ range, 2 to 20000.")] = 401,
+    as_json: JsonOpt = False,
+) -> None:
+    """Worst-case blade-stiffness mistuning within a bound: an optimiser (L-BFGS-B from the
+    worst Monte Carlo samples and random starts) maximises the amplification factor over the
+    pattern; the pattern, its factor, blade and localisation, against the Monte Carlo's
+    largest and Whitehead's bound (1 + √N)/2.
+    """
+    from ..analysis import cyclic as cy
+    from ..analysis.mistuning import worst_case
+    from ..structures.bladed_disk import Mistuning
+
+    loaded, disk, (blades, coupling, _wave) = _disk(inputs, blades, coupling, None)
+    table = loaded.disk
+    if level is None:
+        level = table.mistuning_level if table is not None and table.mistuning_level else 0.02
+    if not math.isfinite(level) or not 0.0 < level <= 0.5:
+        raise UserError(f"--level = {level!r} is out of range: must be in (0, 0.5]")
+    if absorbers not in ("locked", "free"):
+        raise UserError(f"--absorbers = {absorbers!r} is not valid: must be locked or free")
+    locked = absorbers == "locked"
+    if blades < 2:
+        raise UserError(f"--blades = {blades} is out of range: must be >= 2 for a worst case")
+    if zeta is not None and (not locked or not math.isfinite(zeta) or not 0.0 < zeta < 1.0):
+        raise UserError(f"--zeta = {zeta!r} is not valid: must be in (0, 1), with --absorbers "
+                        "locked")
+    budget.check_size("--samples", samples, 0, 100_000)
+    budget.check_size("--starts", starts, 0, 100)
+    budget.check_size("--points", points, 2, 20_000)
+    if seed < 0:
+        raise UserError(f"--seed = {seed!r} is out of range: must be an integer >= 0")
+    p = loaded.parameters
+    if (zeta if zeta is not None and locked else p.damping[0]) == 0.0:
+        raise UserError("--zeta1 = 0 is out of range: the disk needs damping, must be in "
+                        "(0, 1) (give --zeta1, or --zeta when locked)")
+    if samples == 0 and starts == 0:
+        raise UserError("--starts = 0 is out of range: must be >= 1 when --samples is 0")
+    default = loaded.sigma_range if loaded.sigma_range and math.isfinite(
+        loaded.sigma_range[1]) else None
+    if default is None and (sigma_min is None or sigma_max is None):
+        default = _default_grid(disk, p)
+    lo, hi = _range(sigma_min, sigma_max, default or (0.0, 0.0))
+    if lo <= 0.0 or math.isinf(hi):
+        raise UserError(f"--sigma-min/--sigma-max = {lo!r}, {hi!r} is out of range: must be a "
+                        "finite range above 0")
+    sig = np.linspace(lo, hi, points)
+    damping = "every_speed" if locked else "tuned_peak"
+    mc_max, initial = None, None
+    if samples:
+        from ..analysis.mistuning import damping_speed
+
+        d_sig = damping_speed(disk, sig, locked=locked, zeta=zeta, damping=damping)
+        mc = cy.mistuning_study(p, blades, coupling, [level], sig, samples=samples,
+                                distribution="uniform", seed=seed, locked=locked, zeta=zeta,
+                                damping_sigma=d_sig)
+        a = mc["amplification"].values[0]
+        mc_max = float(a.max())
+        top = np.argsort(a)[-2:]
+        initial = [Mistuning.random(blades, stiffness=level, distribution="uniform",
+                                    seed=seed + int(i)).stiffness for i in top]
+    w = worst_case(p, blades, coupling, level, sig, locked=locked, zeta=zeta,
+                   damping=damping, starts=starts, seed=seed, initial=initial)
+    out: dict[str, Any] = {
+        "parameters": p.to_attrs(), "n_blades": blades, "coupling": coupling,
+        "level": level, "absorbers": absorbers, "sigma_range": [lo, hi], "points": points,
+        "damping": damping, "damping_sigma": _num(float(w.attrs["damping_sigma"])),
+        "amplification": float(w["amplification"]), "blade": int(w["blade"]),
+        "sigma": float(w["sigma_peak"]), "participation": float(w["participation"]),
+        "localised_blades": int(w["localised_blades"]),
+        "pattern": [float(v) for v in w["pattern"].values],
+        "monte_carlo_samples": samples, "monte_carlo_max": mc_max,
+        "whitehead_bound": float(w.attrs["whitehead_bound"]),
+        "starts": [float(v) for v in w["start_amplification"].values],
+    }
+    if as_json:
+        print_json("disk worst-case", out)
+        return
+    console = make_console()
+    console.print(
+        f"worst blade-stiffness mistuning within ±{level:g} (N = {blades}, κ = {coupling:g}, "
+        f"absorbers {absorbers}): amplification {out['amplification']:.6g} on blade "
+        f"{out['blade']} at σ = {out['sigma']:.6g}, {out['localised_blades']} blades hold "
+        f"90 % of Σx²" + (f"; Monte Carlo largest of {samples}: {mc_max:.6g}" if mc_max
+                           else "") + f"; Whitehead bound {out['whitehead_bound']:.6g}",
+        soft_wrap=True)
+    console.print("pattern δ_j: " + " ".join(f"{v:+.4f}" for v in out["pattern"]),
+                  soft_wrap=True)

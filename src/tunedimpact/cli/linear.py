@@ -52,7 +52,12 @@ def linear_command(
     )
     from ..structures.units import speed_from_sigma
 
-    loaded = inputs_from_cli(**inputs)
+    loaded = inputs_from_cli(**inputs, flexible=True)
+    if loaded.blade is not None:  # a flexible blade's design file
+        from ._flexible import linear
+
+        linear(loaded, sigma_min, sigma_max, speed, as_json)
+        return
     p, phys = loaded.parameters, loaded.design
     lo_default, hi_default = loaded.sigma_range or (0.0, math.inf)
     lo = lo_default if sigma_min is None else sigma_min

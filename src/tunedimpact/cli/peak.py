@@ -220,10 +220,14 @@ def peak_command(
         plot = check_file(plot, "--plot", "image")
     overrides = {k: v for k, v in inputs.items() if k != "design"}
     cases = []
+    flexible = []  # flexible blades' design files: their own route (cli/_flexible.py)
     for i, path in enumerate(files):
         if i and not Path(path).is_file():  # --design is checked by inputs_from_cli
             raise UserError(f"--compare: file not found: {path}")
-        loaded = inputs_from_cli(path, **overrides)
+        loaded = inputs_from_cli(path, **overrides, flexible=True)
+        if loaded.blade is not None:
+            flexible.append(loaded)
+            continue
         p = loaded.parameters.require_impacting()
         lo, hi, source = _range(loaded, speed_min, speed_max)
         fl = _forces(forces, p.force, loaded.design)
@@ -231,6 +235,21 @@ def peak_command(
         cases.append({"loaded": loaded, "params": p, "range": (lo, hi), "source": source,
                       "forces": fl, "grid": grid,
                       "transient": _transient(p) if transient is None else transient})
+    if flexible:
+        if cases:
+            raise UserError("--compare: flexible blades and the paper's blade cannot be "
+                            "compared in one table; run them separately")
+        if plot is not None:
+            raise UserError("--plot: not available for a flexible blade; use --json")
+        from ._flexible import peak as flexible_peak
+
+        flexible_peak(flexible, forces=forces, speed_min=speed_min, speed_max=speed_max,
+                      points=points, cluster_points=cluster_points, transient=transient,
+                      record=record, tolerance=tolerance, grid_tolerance=grid_tolerance,
+                      impacts_per_period=impacts_per_period,
+                      default_transient=DEFAULT_TRANSIENT, max_transient=MAX_AUTO_TRANSIENT,
+                      half_range=DEFAULT_HALF_RANGE, as_json=as_json)
+        return
     runs = sum(2 * len(c["forces"]) * c["grid"].size for c in cases)
     periods = sum(2 * len(c["forces"]) * c["grid"].size * (c["transient"] + record)
                   for c in cases)

@@ -23,8 +23,8 @@ from .. import budget
 from ._app import UserError, app
 from ._common import (
     JsonOpt,
+    inputs_from_cli,
     make_console,
-    parameters_from_cli,
     print_json,
     sigma_from_cli,
     with_parameter_options,
@@ -75,7 +75,28 @@ def simulate_command(
     """Simulate the absorber exactly (impacts, chatter, sticking) and summarise the run."""
     from ..engine.simulate import simulate
 
-    params, phys = parameters_from_cli(**inputs)
+    loaded = inputs_from_cli(**inputs, flexible=True)
+    if loaded.blade is not None:  # a flexible blade's design file
+        if plot is not None or dense_dt is not None:
+            raise UserError(f"--{'plot' if plot is not None else 'dense-dt'}: not available "
+                            "for a flexible blade; write the run with --out")
+        from ..outputs import check_file
+        from ._flexible import simulate as flexible_simulate
+
+        budget.check_size("--impacts", impacts, 1, budget.MAX_SIMULATION_IMPACTS)
+        budget.check_size("--transient", transient, 0, budget.MAX_TRANSIENT_IMPACTS)
+        if t_end is not None and not (math.isfinite(t_end) and t_end > 0):
+            raise UserError(f"--t-end = {t_end} is out of range: must be finite and > 0")
+        if not (math.isfinite(stick_velocity) and stick_velocity >= 0):
+            raise UserError(f"--stick-velocity = {stick_velocity} is out of range: must be "
+                            "finite and >= 0")
+        if out is not None:
+            check_file(out, "--out", "netcdf")
+        flexible_simulate(loaded, sigma=sigma, impacts=impacts, t_end=t_end,
+                          transient=transient, initial=initial, stick_velocity=stick_velocity,
+                          out=out, as_json=as_json)
+        return
+    params, phys = loaded.parameters, loaded.design
     sig = sigma_from_cli([sigma], phys, option="--sigma")
     s = float(sig[0])
     if plot is not None and plot not in _PLOTS:

@@ -1,5 +1,6 @@
 """Figures of a bladed disk: Campbell diagram, ZZENF diagram, blade × speed response map and
-the amplification factor against the mistuning level.
+the amplification factor against the mistuning level (its percentiles, or its distribution
+per model).
 
 Each ``plot_*`` takes the Dataset of the matching analysis in
 :mod:`tunedimpact.analysis.cyclic` (the plotted data, with CF attributes) and returns a
@@ -19,8 +20,8 @@ from ..structures import Structure
 from ..structures.parameters import ParameterError, check_sigma
 from ._style import FREQUENCY, RATIO, SIGMA_LABEL, legend_outside
 
-__all__ = ["plot_amplification", "plot_disk_campbell", "plot_response_map", "plot_zzenf",
-           "response_map"]
+__all__ = ["plot_amplification", "plot_amplification_distribution", "plot_disk_campbell",
+           "plot_response_map", "plot_zzenf", "response_map"]
 
 FIGSIZE = (7.6, 4.2)
 
@@ -189,5 +190,76 @@ def plot_amplification(ds: xr.Dataset):
     ax.set_title(f"N = {ds.attrs.get('n_blades', '?')}, "
                  f"{'absorbers locked' if ds.attrs.get('locked') else 'absorbers free'}, "
                  f"{ds.sizes['sample']} samples per level", fontsize=9)
+    legend_outside(ax)
+    return fig
+
+
+def plot_amplification_distribution(ds: xr.Dataset):
+    """The distribution of the amplification factor over the samples at each mistuning
+    level, per model (absorbers locked, free, impacting): one violin per level and model,
+    with the 50/95/99 % percentiles marked, and Whitehead's bound (1 + √N)/2 of the locked
+    model.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A ``disk_mistuning`` study (``amplification_<model>`` on a level dimension such as
+        ``mistuning_stiffness`` and ``sample``; :func:`tunedimpact.studies.study.open_study`)
+        or a :func:`tunedimpact.analysis.cyclic.mistuning_study` result (``amplification``
+        on ``level``, ``sample``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    models = [m for m in ("locked", "free", "impacting") if f"amplification_{m}" in ds]
+    if models:
+        arrays = {m: ds[f"amplification_{m}"] for m in models}
+    elif "amplification" in ds:
+        m = "locked" if ds.attrs.get("locked") else "free"
+        arrays = {m: ds["amplification"]}
+    else:
+        raise ParameterError("ds", list(ds.data_vars)[:6], "a Dataset with amplification "
+                             "variables (a disk_mistuning study or mistuning_study)")
+    first = next(iter(arrays.values()))
+    if "sample" not in first.dims or first.ndim > 2:
+        raise ParameterError("ds", dict(first.sizes), "amplification on (level, sample)")
+    level_dim = next((d for d in first.dims if d != "sample"), None)
+    levels = (np.asarray(ds[level_dim].values, dtype=float) if level_dim is not None
+              else np.array([0.0]))
+    fig, ax = _new_figure()
+    # categorical positions: the levels need not be evenly spaced
+    width = 0.8 / len(arrays)
+    for i, (m, a) in enumerate(arrays.items()):
+        vals = a.transpose(..., "sample").values.reshape(levels.size, -1)
+        pos = np.arange(levels.size) + (i - (len(arrays) - 1) / 2) * width
+        good = [v[np.isfinite(v)] for v in vals]
+        keep = [k for k, v in enumerate(good) if v.size]
+        if not keep:
+            continue
+        parts = ax.violinplot([good[k] for k in keep], positions=pos[keep], widths=width,
+                              showextrema=False)
+        for body in parts["bodies"]:
+            body.set_facecolor(f"C{i}")
+            body.set_alpha(0.35)
+        ax.plot([], [], "s", color=f"C{i}", alpha=0.5, label=f"absorbers {m}")
+        for q, mk in ((50, "_"), (95, "x"), (99, "+")):
+            ax.plot(pos[keep], [np.percentile(good[k], q) for k in keep], mk, color=f"C{i}",
+                    ms=9 if q == 50 else 6)
+        ax.plot(pos[keep], [good[k].max() for k in keep], ".", color=f"C{i}", ms=5)
+    for mk, what in (("_", "median"), ("x", "95 %"), ("+", "99 %"), (".", "largest")):
+        ax.plot([], [], mk, color="0.3", label=what)
+    ax.set_xticks(np.arange(levels.size), [f"{v:g}" for v in levels])
+    n = ds.attrs.get("n_blades", ds.attrs.get("structure_n_blades"))
+    if n is not None:
+        bound = 0.5 * (1.0 + np.sqrt(float(n)))
+        ax.axhline(bound, color="0.3", lw=0.9, ls="--",
+                   label=f"Whitehead (1 + √N)/2 = {bound:.3g} (locked)")
+    ax.axhline(1.0, color="0.6", lw=0.6)
+    ax.set_xlabel(f"mistuning level {RATIO}" if level_dim is None
+                  else f"{level_dim.replace('_', ' ')} {RATIO}")
+    ax.set_ylabel(f"amplification factor {RATIO}")
+    ax.set_title(f"Amplification factor over {first.sizes['sample']} mistuning samples per "
+                 "level", fontsize=9)
     legend_outside(ax)
     return fig

@@ -48,11 +48,14 @@ from .paper_blade import _parameters, paper_blade
 from .parameters import ParameterError, Parameters, check_range
 
 __all__ = [
+    "DESIGN_DISTRIBUTIONS",
     "DISTRIBUTIONS",
     "MAX_BLADES",
+    "DiskDesign",
     "Mistuning",
     "bladed_disk",
     "coupling_from_frequencies",
+    "disk_design",
     "excited_harmonic",
 ]
 
@@ -492,3 +495,202 @@ def bladed_disk(params: Any, n_blades: int, coupling: float,
               + (f", mistuned ({mistuning.description})" if not mistuning.is_zero else ""),
         exact_stiffness=exact, attrs=attrs,
     )
+
+
+# -- the [disk] table of a design file -----------------------------------------------------
+#: Distributions a design file's ``mistuning_distribution`` may name ("alternating": the
+#: pattern ±level, :meth:`Mistuning.alternating`).
+DESIGN_DISTRIBUTIONS = (*DISTRIBUTIONS, "alternating")
+_DISK_KEYS = ("n_blades", "coupling", "frequency_zero", "frequency_h", "nodal_diameter",
+              "wave", "mistuning_level", "mistuning_field", "mistuning_distribution",
+              "mistuning_seed", "mistuning_samples")
+
+
+@dataclasses.dataclass(frozen=True)
+class DiskDesign:
+    """A bladed disk of a design file's blade: its ``[disk]`` table (:func:`disk_design`).
+
+    Parameters
+    ----------
+    n_blades : int
+        N in [1, 512].
+    coupling : float
+        κ ≥ 0 (given, or from two measured nodal-diameter frequencies by
+        :func:`coupling_from_frequencies`).
+    wave : {"backward", "forward"}
+        The engine-order wave (:func:`bladed_disk`).
+    mistuning_level : float
+        Level in [0, 1] of the random or alternating deviations (0: tuned).
+    mistuning_field : str
+        The mistuned property: stiffness, tuning, mass_ratio, restitution or gap.
+    mistuning_distribution : {"normal", "uniform", "alternating"}
+        How the deviations are made.
+    mistuning_seed : int
+        Seed (≥ 0) of the first random sample.
+    mistuning_samples : int
+        Monte Carlo samples (≥ 1) for ``tunedimpact disk mistuning``.
+    frequencies : tuple or None
+        (ω₀, ω_h, h) in rad/s when κ came from measured frequencies, for the record.
+
+    Examples
+    --------
+    >>> DiskDesign(24, 0.0525).mistuning() is None
+    True
+    """
+
+    n_blades: int
+    coupling: float
+    wave: str = "backward"
+    mistuning_level: float = 0.0
+    mistuning_field: str = "stiffness"
+    mistuning_distribution: str = "normal"
+    mistuning_seed: int = 0
+    mistuning_samples: int = 100
+    frequencies: tuple[float, float, int] | None = None
+
+    def mistuning(self, sample: int = 0) -> Mistuning | None:
+        """The mistuning of sample ``sample`` (seed ``mistuning_seed + sample``), or None.
+
+        Parameters
+        ----------
+        sample : int
+            ≥ 0.
+
+        Returns
+        -------
+        Mistuning or None
+            None for a tuned disk (level 0).
+        """
+        if not self.mistuning_level:
+            return None
+        kw = {self.mistuning_field: self.mistuning_level}
+        if self.mistuning_distribution == "alternating":
+            return Mistuning.alternating(self.n_blades, **kw)
+        return Mistuning.random(self.n_blades, **kw, distribution=self.mistuning_distribution,
+                                seed=self.mistuning_seed + int(sample))
+
+    def structure(self, params: Any, sample: int = 0) -> Structure:
+        """The disk of this design's sector (mistuned as sample ``sample``).
+
+        Parameters
+        ----------
+        params : Parameters, Design or DesignFile
+            The sector (as :func:`bladed_disk`).
+        sample : int
+            Mistuning sample, ≥ 0.
+
+        Returns
+        -------
+        Structure
+        """
+        return bladed_disk(params, self.n_blades, self.coupling, self.mistuning(sample),
+                           wave=self.wave)
+
+
+def disk_design(table: Any, source: str = "the design file") -> DiskDesign:
+    """Read a design file's ``[disk]`` table.
+
+    Keys: ``n_blades`` (required); the coupling either as ``coupling`` = κ or as two
+    measured frequencies of the first blade family at rest, ``frequency_zero`` (nodal
+    diameter 0) and ``frequency_h`` (nodal diameter ``nodal_diameter``, default ⌊N/2⌋),
+    strings with units ("45 Hz", "282 rad/s"), κ = (ω_h²/ω₀² − 1)/(2(1 − cos 2πh/N))
+    (:func:`coupling_from_frequencies`); ``wave``; ``mistuning_level`` (default 0),
+    ``mistuning_field`` (stiffness), ``mistuning_distribution`` (normal, uniform or
+    alternating), ``mistuning_seed`` (0) and ``mistuning_samples`` (100).
+
+    Parameters
+    ----------
+    table : dict
+        The parsed table.
+    source : str
+        The file, for messages.
+
+    Returns
+    -------
+    DiskDesign
+
+    Raises
+    ------
+    ParameterError
+        Naming the key (``disk.n_blades``), the value and what is allowed.
+    """
+    from .units import parse_quantity
+
+    if not isinstance(table, dict):
+        raise ParameterError("disk", table, f"a table [disk] (in {source})")
+    for k, v in table.items():
+        if k not in _DISK_KEYS:
+            raise ParameterError(f"disk.{k}", v, f"one of {', '.join(_DISK_KEYS)} (in {source})",
+                                 problem="is not a known key")
+
+    def whole(key: str, default: Any, lo: int, hi: int) -> int:
+        v = table.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise ParameterError(f"disk.{key}", v, f"an integer in [{lo}, {hi}] (in {source})")
+        return v
+
+    def number(key: str, default: float, lo: float, hi: float) -> float:
+        v = table.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ParameterError(f"disk.{key}", v, f"a number in [{lo:g}, {hi:g}] (in {source})",
+                                 problem="has the wrong type")
+        return check_range(f"disk.{key}", v, lo, hi)
+
+    def choice(key: str, default: str, allowed: tuple[str, ...]) -> str:
+        v = table.get(key, default)
+        if v not in allowed:
+            raise ParameterError(f"disk.{key}", v, f"one of {', '.join(allowed)} (in {source})")
+        return v
+
+    if "n_blades" not in table:
+        raise ParameterError("disk.n_blades", None, f"given: the number of blades N in "
+                             f"[1, {MAX_BLADES}] (in {source})", problem="is missing")
+    n = whole("n_blades", None, 1, MAX_BLADES)
+    freq_keys = [k for k in ("frequency_zero", "frequency_h") if k in table]
+    frequencies = None
+    if "coupling" in table:
+        if freq_keys or "nodal_diameter" in table:
+            bad = (freq_keys or ["nodal_diameter"])[0]
+            raise ParameterError(f"disk.{bad}", table[bad], "absent when disk.coupling is "
+                                 f"given (κ, or two frequencies: one of them; in {source})")
+        kappa = number("coupling", 0.0, 0.0, 1e6)
+    elif freq_keys:
+        if len(freq_keys) != 2:
+            missing = "frequency_h" if "frequency_zero" in table else "frequency_zero"
+            raise ParameterError(f"disk.{missing}", None, "given with the other frequency "
+                                 f"(a string with a unit, e.g. \"45 Hz\"; in {source})",
+                                 problem="is missing")
+        w = []
+        for k in ("frequency_zero", "frequency_h"):
+            if not isinstance(table[k], str):
+                raise ParameterError(f"disk.{k}", table[k], f'a frequency with a unit, e.g. '
+                                     f'"45 Hz" (in {source})', problem="has the wrong type")
+            w.append(parse_quantity(table[k], "angular_speed", f"disk.{k}"))
+        if n < 2:
+            raise ParameterError("disk.n_blades", n, "≥ 2 to derive the coupling from two "
+                                 f"nodal-diameter frequencies (give coupling; in {source})")
+        h = whole("nodal_diameter", n // 2, 1, n // 2)
+        if w[1] < w[0]:  # say it in the file's units, not in rad/s
+            raise ParameterError("disk.frequency_h", table["frequency_h"],
+                                 f"≥ disk.frequency_zero = {table['frequency_zero']!r} (the "
+                                 f"disk stiffens nodal diameter h ≥ 1; in {source})")
+        try:
+            kappa = coupling_from_frequencies(w[0], w[1], n, h)
+        except ParameterError as exc:
+            key = {"omega_zero": "frequency_zero", "omega_h": "frequency_h",
+                   "n_blades": "n_blades", "h": "nodal_diameter"}.get(exc.field, exc.field)
+            raise ParameterError(f"disk.{key}", table.get(key, exc.value),
+                                 f"{exc.allowed} (in {source})") from None
+        frequencies = (w[0], w[1], h)
+    else:
+        raise ParameterError("disk.coupling", None, "given: κ ≥ 0, or frequency_zero and "
+                             f"frequency_h (in {source})", problem="is missing")
+    return DiskDesign(
+        n_blades=n, coupling=kappa, wave=choice("wave", "backward", ("backward", "forward")),
+        mistuning_level=number("mistuning_level", 0.0, 0.0, 1.0),
+        mistuning_field=choice("mistuning_field", "stiffness", _FIELDS),
+        mistuning_distribution=choice("mistuning_distribution", "normal",
+                                      DESIGN_DISTRIBUTIONS),
+        mistuning_seed=whole("mistuning_seed", 0, 0, 2**62),
+        mistuning_samples=whole("mistuning_samples", 100, 1, 100_000),
+        frequencies=frequencies)

@@ -520,6 +520,8 @@ register_builder(StructureBuilder(
     ),
     "a rotating cantilever beam (Hermite elements, m modes) with a pendulum absorber "
     "(coordinates x1 … xm, y in ψ₀; stops y = ±gap)",
+    # a physical [design] table: FlexibleBladeDesign (structures.units._load_flexible)
+    from_design=True,
 ))
 
 # Each further builder is registered here: one
@@ -540,6 +542,9 @@ def _disk(values: dict[str, Any]) -> Structure:
     coupling, wave = kw.pop("coupling"), kw.pop("wave")
     dist = kw.pop("mistuning_distribution")
     seed = kw.pop("mistuning_seed")
+    sample = kw.pop("sample")
+    if not float(sample).is_integer():
+        raise ParameterError("sample", sample, "an integer ≥ 0")
     levels = {f: kw.pop(f"mistuning_{f}") for f in _MISTUNED}
     if dist == "none":
         given = [f for f, v in levels.items() if v]
@@ -553,7 +558,8 @@ def _disk(values: dict[str, Any]) -> Structure:
     else:
         if not float(seed).is_integer():
             raise ParameterError("mistuning_seed", seed, "an integer ≥ 0")
-        mis = Mistuning.random(n, **levels, distribution=dist, seed=int(seed))
+        # sample i of a Monte Carlo study (a grid axis) is the pattern of seed + i
+        mis = Mistuning.random(n, **levels, distribution=dist, seed=int(seed) + int(sample))
     return bladed_disk(paper_parameters_from(kw), n, coupling, mis, wave=wave)
 
 
@@ -570,6 +576,9 @@ register_builder(StructureBuilder(
                          description="how the per-blade deviations are made"),
         BuilderParameter("mistuning_seed", 0.0, 0.0, 2.0**63 - 1,
                          description="seed of the random deviations"),
+        BuilderParameter("sample", 0.0, 0.0, 2.0**62,
+                         description="mistuning sample i (the pattern of seed "
+                                     "mistuning_seed + i)"),
         *(BuilderParameter(f"mistuning_{f}", 0.0, 0.0, 1.0,
                            description=f"mistuning level of {f.replace('_', ' ')} (standard "
                                        "deviation, half-width or alternating amplitude)")

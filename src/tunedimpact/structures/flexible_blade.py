@@ -60,6 +60,7 @@ __all__ = [
     "flexible_blade",
     "rigid_blade_matrices",
     "tapered",
+    "tip_coordinates",
 ]
 
 #: βL of the first five clamped-free (cantilever) bending modes: roots of 1 + cos βL cosh βL = 0.
@@ -749,6 +750,61 @@ def flexible_blade(
         title=f"flexible blade ({plane}, {nb} {'modes' if n_modes else 'FE dofs'}) "
               f"with {na} pendulum absorber{'s' if na > 1 else ''}",
         attrs=attrs)
+
+
+def tip_coordinates(structure: Structure) -> Structure:
+    """The same flexible blade in the coordinates (tip, x₂, …, x_m, y): tip = Σ_k x_k.
+
+    The congruence z' = T z (T the identity but for its first row of ones over the blade
+    modes) changes no physics: M' = T⁻ᵀMT⁻¹, K' likewise, the forcing shape T⁻ᵀs, the same
+    modal damping ratios (the modes transform with T) and the same momentum-consistent
+    impact direction (T leaves the absorber's row and column alone). Analyses that read one
+    coordinate (peak response, orbit peaks) then read the tip deflection over Lψ₀.
+
+    Parameters
+    ----------
+    structure : Structure
+        A modal :func:`flexible_blade` (``attrs["n_modes"]`` ≥ 1), with or without absorbers.
+
+    Returns
+    -------
+    Structure
+        Names ``tip, x2 … xm`` and the absorbers' ``y``; ``attrs["coordinates"] = "tip"``.
+
+    Examples
+    --------
+    >>> s = tip_coordinates(flexible_blade(3))
+    >>> s.names
+    ('tip', 'x2', 'x3', 'y')
+    """
+    m = int(structure.attrs.get("n_modes", 0)) if isinstance(structure, Structure) else 0
+    if m < 1 or structure.attrs.get("structure") != "flexible_blade" or \
+            structure.attrs.get("coordinates") == "tip":
+        raise ParameterError("structure", getattr(structure, "title", structure),
+                             "a modal flexible_blade structure in its own coordinates "
+                             "(x1 … xm, y)", problem="is not valid")
+    n = structure.ndof
+    t = np.eye(n)
+    t[0, :m] = 1.0
+    ti = np.linalg.inv(t)  # exact: T⁻¹ has a first row (1, −1, …, −1, 0 …)
+
+    def congruent(a: np.ndarray) -> np.ndarray:
+        b = ti.T @ a @ ti
+        return (b + b.T) / 2
+
+    forcing = dataclasses.replace(structure.forcing,
+                                  shape=tuple(float(v) for v in ti.T @ np.asarray(
+                                      structure.forcing.shape, dtype=float)))
+    if structure.forcing.phase is not None and np.ptp(structure.forcing.phase) != 0:
+        raise ParameterError("structure.forcing.phase", structure.forcing.phase,
+                             "one common phase (the transform mixes the coordinates)")
+    names = ("tip",) + tuple(structure.names[1:])
+    return dataclasses.replace(
+        structure, mass=congruent(structure.mass), stiffness0=congruent(structure.stiffness0),
+        stiffness1=congruent(structure.stiffness1), forcing=forcing,
+        damping=None if structure.damping is None else congruent(structure.damping),
+        names=names, exact_stiffness=None,
+        attrs={**structure.attrs, "coordinates": "tip"})
 
 
 def convergence_report(sigma: Any = (0.0, 0.5, 1.0), *, n_elements: Sequence[int] = (4, 8, 16, 32),

@@ -739,7 +739,15 @@ class DesignFile:
     path : Path or None
     structure : str
         The structure builder the file describes (its top-level ``structure`` key; default
-        ``"paper_blade"``, the only one a design or parameters table describes so far).
+        ``"paper_blade"``; ``"flexible_blade"`` for a flexible blade's ``[design]``).
+    blade : FlexibleBladeDesign or None
+        The physical flexible blade (``structure = "flexible_blade"``); then ``design`` is
+        None and ``parameters`` is the paper's rigid blade with the same μ, α, γ, δ, n, e, f
+        and the first two damping ratios (a comparison, not the blade), and σ = Ω/ω_ref with
+        ω_ref the blade's first bending frequency at rest.
+    disk : DiskDesign or None
+        The file's ``[disk]`` table (:class:`~tunedimpact.structures.bladed_disk.DiskDesign`:
+        a bladed disk of this blade), or None.
     """
 
     parameters: Parameters
@@ -748,6 +756,8 @@ class DesignFile:
     sigma_range: tuple[float, float] | None = None
     path: Path | None = None
     structure: str = "paper_blade"
+    blade: Any = None
+    disk: Any = None
 
     def to_structure(self):
         """The :class:`~tunedimpact.structures.Structure` the file describes.
@@ -756,9 +766,14 @@ class DesignFile:
         -------
         Structure
             For the paper's blade :func:`~tunedimpact.structures.paper_blade` of the design
-            (or of the parameters), with the design's physical scales in ``attrs``.
+            (or of the parameters), with the design's physical scales in ``attrs``; for a
+            flexible blade :meth:`FlexibleBladeDesign.structure
+            <tunedimpact.structures.flexible_blade.FlexibleBladeDesign.structure>`.
         """
         from .paper_blade import paper_blade
+
+        if self.blade is not None:
+            return self.blade.structure()
 
         # Only the paper's blade has design files so far (see _design_structure).
         return paper_blade(self if self.design is not None else self.parameters)
@@ -824,7 +839,12 @@ def load_design(path: str | Path) -> DesignFile:
     ``[design]``) or ``sigma`` (list of numbers), and ``speed_range`` / ``sigma_range``
     (two values) for the resonance search. A top-level ``structure = "paper_blade"`` says
     which structure the file describes (default the paper's blade; a name that is not a
-    registered builder with design files is refused, naming the allowed ones).
+    registered builder with design files is refused, naming the allowed ones). An optional
+    ``[disk]`` table makes the blade the sector of a bladed disk
+    (:func:`~tunedimpact.structures.bladed_disk.disk_design`: number of blades, coupling
+    or two nodal-diameter frequencies, mistuning). An ``[optimize]`` table is allowed and
+    ignored here; ``tunedimpact optimize`` reads it
+    (:func:`tunedimpact.analysis.optimize.load_optimize`).
 
     Parameters
     ----------
@@ -853,11 +873,26 @@ def load_design(path: str | Path) -> DesignFile:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DesignError(str(p), f"malformed TOML: {exc}") from None
     src = str(p)
-    _check_keys(data, {"design", "parameters", "operating", "structure"}, "top level", src)
+    _check_keys(data, {"design", "parameters", "operating", "structure", "optimize", "disk"},
+                "top level", src)
     structure = _design_structure(data.pop("structure", "paper_blade"), src)
+    # [disk]: a bladed disk of this blade (tunedimpact.structures.bladed_disk.DiskDesign)
+    disk_table = data.pop("disk", None)
+    disk = None
+    if disk_table is not None:
+        from .bladed_disk import disk_design
+
+        if structure != "paper_blade":
+            raise DesignError("disk", f"a [disk] table needs the paper's blade as its sector "
+                              f"(structure = \"paper_blade\") in {src}")
+        disk = disk_design(disk_table, src)
+    # [optimize] is read by `tunedimpact optimize` (tunedimpact.analysis.optimize).
+    data.pop("optimize", None)
     for key in data:
         if not isinstance(data[key], dict):
             raise DesignError(key, f"must be a table [{key}] in {src}")
+    if structure == "flexible_blade":
+        return _load_flexible(data, p, src)
     if ("design" in data) == ("parameters" in data):
         raise DesignError(src, "needs exactly one of the tables [design] or [parameters]")
 
@@ -946,7 +981,104 @@ def load_design(path: str | Path) -> DesignFile:
                 sigma = tuple(sig)
             else:
                 sigma_range = _range(key, sig)
-    return DesignFile(params, design, sigma, sigma_range, p, structure)
+    return DesignFile(params, design, sigma, sigma_range, p, structure, disk=disk)
+
+
+#: [design] keys of a flexible blade given as strings with units, and their dimension.
+_FLEX_DIMENSION = {
+    "length": "length", "chord": "length", "thickness": "length", "hub_radius": "length",
+    "trough_radius": "length", "ball_radius": "length", "absorber_station": "length",
+    "youngs_modulus": "pressure", "density": "density", "omega0": "angular_speed",
+    "absorber_mass": "mass", "rattle_angle": "angle", "force_amplitude": "force",
+}
+_FLEX_EXAMPLE = {"length": "6 in", "pressure": "200 GPa", "density": "7850 kg/m^3",
+                 "angular_speed": "282 rad/s", "mass": "0.13 g", "angle": "10 deg",
+                 "force": "0.05 N"}
+_FLEX_REQUIRED = ("length", "chord", "youngs_modulus", "density", "hub_radius")
+
+
+def _load_flexible(data: dict, path: Path, src: str) -> DesignFile:
+    """A flexible blade's design file: ``[design]`` with the fields of
+    :class:`~tunedimpact.structures.flexible_blade.FlexibleBladeDesign`, ``[operating]``."""
+    from .flexible_blade import FlexibleBladeDesign
+
+    if "parameters" in data or "design" not in data:
+        raise DesignError("design", f"a flexible_blade file needs a [design] table (and no "
+                          f"[parameters]; the builder's numbers go in a study spec) in {src}")
+    _check_keys(data, {"design", "operating"}, "top level", src)
+    table = dict(data["design"])
+    _check_keys(table, {f.name for f in dataclasses.fields(FlexibleBladeDesign)}, "design", src)
+    for key in _FLEX_REQUIRED:
+        if key not in table:
+            raise DesignError(f"design.{key}", f"missing in [design] of {src}")
+    for key, val in table.items():
+        if key in _FLEX_DIMENSION:
+            ex = _FLEX_EXAMPLE[_FLEX_DIMENSION[key]]
+            _check_type("design", key, val, (str,), f'a string with a unit, e.g. "{ex}"')
+        elif key == "plane":
+            _check_type("design", key, val, (str,), "a string")
+        elif key == "order":
+            _check_type("design", key, val, (int, float, str), "a number or a fraction string")
+        elif key in ("n_modes", "n_elements"):
+            _check_type("design", key, val, (int,), "a whole number")
+        elif key == "damping":
+            if isinstance(val, list):
+                if not val:
+                    raise DesignError("design.damping", "an empty list: give a ratio or one "
+                                      "per mode", val)
+                for v in val:
+                    _check_type("design", key, v, (int, float), "ratios in [0, 1)")
+            else:
+                _check_type("design", key, val, (int, float), "a ratio or a list of ratios")
+        else:
+            _check_type("design", key, val, (int, float), "a number")
+    blade = _flex_context(lambda: FlexibleBladeDesign(**table), src)
+    structure = _flex_context(blade.structure, src)
+    a = structure.attrs
+    w_ref = a["design_omega_ref"]
+    zeta = structure.modal_damping or (0.0, 0.0)
+    params = Parameters.from_gamma(
+        a["gamma"], mass_ratio=a["mass_ratio"], alpha=a["station"], delta=a["delta"],
+        order=a["order"], restitution=a["restitution"], force=a["force"],
+        damping=(zeta[0], zeta[1] if len(zeta) > 1 else zeta[0]), impact_law="pivot")
+
+    sigma: tuple[float, ...] = ()
+    sigma_range = None
+    op = data.get("operating", {})
+    _check_keys(op, _OPERATING_KEYS, "operating", src)
+    for a_key, b_key in (("speeds", "sigma"), ("speed_range", "sigma_range")):
+        if a_key in op and b_key in op:
+            raise DesignError(f"operating.{a_key}", f"give either {a_key} or {b_key}, not both")
+    for key in ("speeds", "speed_range"):
+        if key in op:
+            vals = _list_of("operating", key, op[key], str, "a list of strings with units")
+            sig = [parse_quantity(v, "angular_speed", f"operating.{key}") / w_ref for v in vals]
+            if key == "speeds":
+                sigma = tuple(sig)
+            else:
+                sigma_range = _range(key, sig)
+    for key in ("sigma", "sigma_range"):
+        if key in op:
+            vals = _list_of("operating", key, op[key], (int, float), "a list of numbers")
+            sig = [check_range(f"operating.{key}", v, 0.0) for v in vals]
+            if key == "sigma":
+                sigma = tuple(sig)
+            else:
+                sigma_range = _range(key, sig)
+    return DesignFile(params, None, sigma, sigma_range, path, "flexible_blade", blade)
+
+
+def _flex_context(build, src: str):
+    """Run a flexible-blade constructor, naming the failing field ``design.<field>`` and the
+    file, and keeping what was wrong with it ("conflicts", "is not valid" …)."""
+    try:
+        return build()
+    except ParameterError as exc:
+        msg, head = str(exc), f"{exc.field} = {exc.value!r} "
+        problem = (msg[len(head):].split(": must be", 1)[0] if msg.startswith(head)
+                   else "is out of range")
+        raise ParameterError(f"design.{exc.field}", exc.value, f"{exc.allowed} (in {src})",
+                             problem=problem) from None
 
 
 def _speed_str(key: str, value: str) -> str:
