@@ -379,3 +379,39 @@ def test_bad_input_is_one_line():
             fn()
         msg = str(exc.value)
         assert "\n" not in msg and msg.startswith(field), msg
+
+
+def test_shooting_residual_wrap_is_the_one_interval_condition(disk5):
+    """orbits.shooting_residual with ``wrap`` = W = P^{−r} (the solver's conditions over one
+    shift interval): zero at the orbit, its Jacobian exact (central differences along random
+    directions); the identity permutation is the plain call; a non-permutation is refused."""
+    from tunedimpact.analysis.orbits import flight_model, impact_surfaces, shooting_residual
+
+    o = travelling_wave_orbit(disk5, 0.37)
+    fm = flight_model(disk5, 0.37)
+    surf = impact_surfaces(fm.system)
+    z = np.column_stack([o.times, np.array([o.states[i, surf[int(c)].keep]
+                                            for i, c in enumerate(o.constraints)])])
+    perm = o.symmetry.perm
+
+    def shoot(zz, wrap=perm):
+        return shooting_residual(fm, zz, o.stops, o.interval, o.constraints, wrap=wrap)
+
+    res, jac = shoot(z)
+    assert np.max(np.abs(res)) < 1e-10
+    rng = np.random.default_rng(3)
+    eps = 1e-6
+    for _ in range(3):
+        d = rng.standard_normal(z.shape)
+        fd = (shoot(z + eps * d)[0] - shoot(z - eps * d)[0]) / (2 * eps)
+        assert np.max(np.abs(fd - jac @ d.ravel())) < 1e-6 * max(1.0, np.max(np.abs(fd)))
+    # Without the permutation the last flight misses impact 0 (another blade's state).
+    plain = shooting_residual(fm, z, o.stops, o.interval, o.constraints)
+    assert np.max(np.abs(plain[0])) > 1e-3
+    ident = shoot(z, np.arange(perm.size))
+    np.testing.assert_array_equal(ident[0], plain[0])
+    np.testing.assert_array_equal(ident[1], plain[1])
+    for bad in (perm[:-1], np.zeros_like(perm), perm.astype(float)):
+        with pytest.raises(ParameterError) as exc:
+            shoot(z, bad)
+        assert str(exc.value).startswith("wrap") and "\n" not in str(exc.value)

@@ -82,13 +82,6 @@ PERCENTILES = (50.0, 95.0, 99.0)
 SETTLED_TOLERANCE = 0.02
 
 
-def _check_disk(disk: Any) -> tuple[int, int]:
-    if not isinstance(disk, Structure) or disk.attrs.get("structure") != "bladed_disk":
-        raise ParameterError("disk", getattr(disk, "title", type(disk).__name__),
-                             "a Structure built by bladed_disk", problem="has the wrong type")
-    return int(disk.attrs["n_blades"]), int(disk.attrs["sector_dof"])
-
-
 def tuned_disk(disk: Structure) -> Structure:
     """The tuned disk of a (mistuned) disk's design, rebuilt from its attrs.
 
@@ -101,7 +94,7 @@ def tuned_disk(disk: Structure) -> Structure:
     -------
     Structure
     """
-    n, _s = _check_disk(disk)
+    n, _s = cy._disk(disk)
     a = disk.attrs
     if a.get("sector") != "paper_blade":
         raise ParameterError("disk", disk.title, "a disk of the paper's sector (its tuned "
@@ -132,7 +125,7 @@ def sample_seed(disk: Structure) -> int:
 
 
 def _blade_rows(disk: Structure, locked: bool) -> slice:
-    _n, s = _check_disk(disk)
+    _n, s = cy._disk(disk)
     return slice(None) if locked else slice(int(disk.attrs["blade_coordinate"]), None, s)
 
 
@@ -265,7 +258,7 @@ def impacting_peaks(disk: Structure, sigma: float, *, transient_periods: int = 8
     """
     from ..engine.simulate import simulate
 
-    n, s = _check_disk(disk)
+    n, s = cy._disk(disk)
     sg = float(check_sigma(sigma, positive=True))
     for name, v, lo in (("transient_periods", transient_periods, 0),
                         ("record_periods", record_periods, 2),
@@ -448,7 +441,7 @@ def _pattern_matrices(params: Parameters, tuned: Structure, idx: np.ndarray, loc
     from ..structures import paper_blade
 
     x = cy._disk_matrices(tuned, idx, locked, zeta, None, None)
-    n, s = _check_disk(tuned)
+    n, s = cy._disk(tuned)
     k0s = paper_blade(params).stiffness0
     blocks = np.zeros((n, tuned.ndof, tuned.ndof))
     for j in range(n):
@@ -517,7 +510,7 @@ def worst_case(params: Any, n_blades: int, coupling: float, level: float, sigma:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
             raise ParameterError(name, v, f"an integer ≥ {lo}")
     tuned = bladed_disk(params, n_blades, coupling)
-    n, _s = _check_disk(tuned)
+    n, _s = cy._disk(tuned)
     if n < 2:
         raise ParameterError("n_blades", n_blades, "≥ 2 (one blade cannot be mistuned "
                              "against others)")

@@ -556,6 +556,18 @@ def evaluate_design(problem: OptimizeProblem, x: Sequence[float] | None = None, 
         v_max = float(v.max()) if v.size else 0.0
         if d is not None and psi0 is not None:
             v_max *= psi0 * d.natural_frequency * d.absorber_path_radius
+    travel = (d.absorber_path_radius * psi0 if d is not None and psi0 is not None
+              else math.nan)
+    return _evaluation(p, d, fs, xs, ss, worst_x, hole_x, hole, psi0, travel=travel,
+                       v_max=v_max, solves=solves, peaks=peaks)
+
+
+def _evaluation(p: Parameters, d: Design | None, fs: np.ndarray, xs: np.ndarray,
+                ss: np.ndarray, worst_x: float, hole_x: float, hole: np.ndarray,
+                psi0: float | None, *, travel: float, v_max: float, solves: int, peaks: list,
+                **extra: Any) -> dict[str, Any]:
+    """The record of :func:`evaluate_design` (its keys, in its order, then ``extra``), for
+    one absorber and for several alike."""
     mass = math.nan
     if d is not None and (d.absorber_mass is not None or d.modal_mass is not None):
         mass = d.absorber_mass if d.absorber_mass is not None else d.mu * d.modal_mass
@@ -563,10 +575,9 @@ def evaluate_design(problem: OptimizeProblem, x: Sequence[float] | None = None, 
         "x_max": xs, "sigma": ss, "worst_x": worst_x, "hole_x": hole_x,
         "uncovered": float(hole.mean()),
         "worst_response": worst_x * psi0 if psi0 is not None else worst_x,
-        "absorber_travel": (d.absorber_path_radius * psi0 if d is not None and psi0 is not None
-                            else math.nan),
-        "absorber_mass": mass, "mass_ratio": p.mass_ratio, "impact_velocity": v_max,
-        "orbit_solves": solves, "params": p, "design": d, "forces": fs, "peaks": peaks,
+        "absorber_travel": travel, "absorber_mass": mass, "mass_ratio": p.mass_ratio,
+        "impact_velocity": v_max, "orbit_solves": solves, "params": p, "design": d,
+        "forces": fs, "peaks": peaks, **extra,
     }
 
 
@@ -622,21 +633,13 @@ def _evaluate_multi(problem: OptimizeProblem, x, p: Parameters, d: Design | None
     travel = math.nan
     if d is not None and psi0 is not None and all(g is not None for g in lengths):
         travel = max(lengths) * d.blade_length * psi0
-    mass = math.nan
-    if d is not None and (d.absorber_mass is not None or d.modal_mass is not None):
-        mass = d.absorber_mass if d.absorber_mass is not None else d.mu * d.modal_mass
-    return {
-        "x_max": xs, "sigma": ss, "worst_x": worst_x, "hole_x": hole_x,
-        "uncovered": float(hole.mean()),
-        "worst_response": worst_x * psi0 if psi0 is not None else worst_x,
-        "absorber_travel": travel, "absorber_mass": mass, "mass_ratio": p.mass_ratio,
-        # Linear reading: the counted responses do not impact.
-        "impact_velocity": 0.0, "orbit_solves": 0, "params": p, "design": d, "forces": fs,
-        "peaks": [None] * fs.size, "structure": st,
-        "tunings": [a for a in (st.attrs.get(f"tuning_{i + 1}")
-                                for i in range(problem.absorbers))],
-        "mass_ratios": [st.attrs.get(f"mass_ratio_{i + 1}") for i in range(problem.absorbers)],
-    }
+    # Linear reading: the counted responses do not impact.
+    return _evaluation(
+        p, d, fs, xs, ss, worst_x, hole_x, hole, psi0, travel=travel, v_max=0.0, solves=0,
+        peaks=[None] * fs.size, structure=st,
+        tunings=[a for a in (st.attrs.get(f"tuning_{i + 1}")
+                             for i in range(problem.absorbers))],
+        mass_ratios=[st.attrs.get(f"mass_ratio_{i + 1}") for i in range(problem.absorbers)])
 
 
 class _Evaluator:

@@ -14,7 +14,8 @@ The pieces other analyses (continuation, operating maps) build on are public:
 :func:`symmetric_batch` (the σ-only work), :func:`matching_conditions` (H, r alone, for Newton
 iterations), :func:`batch_matching`, :func:`orbit_checks` (the checks and multipliers of
 given orbits), :func:`classify_multiplier`, and for the shooting :func:`flight_model`,
-:func:`impact_surfaces` and :func:`shooting_residual`.
+:func:`impact_surfaces` and :func:`shooting_residual` (its ``wrap`` permutation closes the
+sequence on a symmetry image of the first impact: the travelling waves' one-interval map).
 
 Symmetric orbits (paper Section 4)
 ----------------------------------
@@ -1741,11 +1742,14 @@ def _surfaces(sysm: LinearSystem) -> list[_Surface]:
     return out
 
 
-def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float, cons=None):
+def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float, cons=None,
+                       wrap=None):
     """Residuals and Jacobian of the impact-sequence periodicity conditions.
 
     ``z`` has one row (τ, state without z_j) per impact; z_j is fixed by the impact's
-    surface (on its stop for a coordinate stop; from c·z = b for a general gap).
+    surface (on its stop for a coordinate stop; from c·z = b for a general gap). ``wrap``
+    (index array, (W s)[i] = s[wrap[i]]; None: W = I) maps the state at the end of the last
+    flight, τ₀ + tc, back before impact 0: the return map of a spatio-temporal symmetry.
     """
     sysm = fm.system
     n = sysm.ndof
@@ -1765,6 +1769,8 @@ def _shooting_residual(fm: FlightModel, z: np.ndarray, stops, tc: float, cons=No
         sm = _fly(fm, ta, s_i, tb)
         d_ta = -phi @ _field(fm, ta, s_i)
         d_tb = _field(fm, tb, sm)
+        if wrap is not None and nxt == 0:
+            phi, sm, d_ta, d_tb = phi[wrap], sm[wrap], d_ta[wrap], d_tb[wrap]
         rows = slice(m * i, m * i + m)
         res[m * i] = sn.gap(sm) - sn.bound(int(stops[nxt]))
         res[m * i + 1:m * i + m] = (sn.rmat @ sm)[sn.keep] - z[nxt, 1:]
@@ -1816,7 +1822,7 @@ def impact_surfaces(system: LinearSystem) -> list:
 
 
 def shooting_residual(flight: FlightModel, unknowns: np.ndarray, stops: Any,
-                      period_time: float, constraints: Any = None
+                      period_time: float, constraints: Any = None, *, wrap: Any = None
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Residual and exact Jacobian of the periodicity conditions of an impact sequence.
 
@@ -1830,17 +1836,37 @@ def shooting_residual(flight: FlightModel, unknowns: np.ndarray, stops: Any,
     stops : sequence of int
         Side (±1) of each impact.
     period_time : float
-        The orbit's period (the last impact is followed by the first one period later).
+        The orbit's period (the last impact is followed by the first one period later);
+        with ``wrap``, the time from the first impact to its symmetry image (dimensionless τ).
     constraints : sequence of int, optional
         The constraint each impact hits (default: all the first).
+    wrap : array_like (2N,) of int, optional
+        A permutation W of the state, (W s)[i] = s[wrap[i]], applied to the state at the
+        end of the last flight before it is compared with the first impact: the orbit
+        satisfies s(τ₀ + period_time) = W⁻¹ s(τ₀), e.g. a travelling wave over one shift
+        interval (:mod:`~tunedimpact.analysis.travelling_wave`). Default: W = I.
 
     Returns
     -------
     residual : ndarray (2N·k,)
     jacobian : ndarray (2N·k, 2N·k)
+
+    Raises
+    ------
+    ParameterError
+        If ``wrap`` is not a permutation of 0 … 2N − 1.
     """
     cons = None if constraints is None else np.asarray(constraints, dtype=np.int64)
-    return _shooting_residual(flight, unknowns, stops, period_time, cons)
+    if wrap is not None:
+        m = 2 * flight.system.ndof
+        w = np.asarray(wrap)
+        if w.shape != (m,) or not np.issubdtype(w.dtype, np.integer) \
+                or not np.array_equal(np.sort(w), np.arange(m)):
+            shown = w.tolist() if w.size <= 8 else f"<{w.dtype} array of shape {w.shape}>"
+            raise ParameterError("wrap", shown, f"a permutation of the {m} state indices "
+                                 f"0 … {m - 1}")
+        wrap = w
+    return _shooting_residual(flight, unknowns, stops, period_time, cons, wrap)
 
 
 def _free_coordinate(sysm: LinearSystem) -> int:

@@ -25,7 +25,7 @@ from .._labels import cf_attrs
 from ..budget import MAX_PERIODS, MAX_RECORD_IMPACTS, MAX_TRANSIENT_IMPACTS
 from ..structures import Structure
 from ..structures.parameters import ParameterError, Parameters
-from ..studies.study import Analysis, SpecError, register_analysis
+from ..studies.study import Analysis, SpecError, register_analysis, register_driver_setup
 from .sweeps import (
     DIRECTIONS,
     LOCKED_DAMPING,
@@ -37,6 +37,7 @@ from .sweeps import (
     bifurcation_diagram,
     peak_response,
 )
+from .warm import warm_kernels
 
 #: peak_response's default impact cap per forcing period (per constrained coordinate here).
 _IMPACTS_PER_PERIOD = 100
@@ -429,3 +430,6 @@ def _register_maps() -> None:
 
 
 _register()
+# Before a study's blocks go to worker processes the driver compiles (or loads) the numba
+# kernels once, so that the workers only read the cache (tunedimpact.analysis.warm).
+register_driver_setup(warm_kernels)

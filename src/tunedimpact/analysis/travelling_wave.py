@@ -84,13 +84,13 @@ from .orbits import (
     _MAX_ZEROS,
     Orbit,
     _constraint_reset,
-    _field,
-    _flight_model,
     _fly,
     _stability_flags,
     _stays_inside,
-    _surfaces,
+    flight_model,
+    impact_surfaces,
     saltation_matrix,
+    shooting_residual,
 )
 
 __all__ = [
@@ -422,7 +422,7 @@ class TravellingWaveOrbit:
     def shift_map(self) -> np.ndarray:
         """G = W J_δ, the Jacobian of one shift step (2Ns × 2Ns), based just before the
         first impact(s) at τ₀ (a state alike on blades N/g apart)."""
-        fm = _flight_model(self.disk, self.sigma)
+        fm = flight_model(self.disk, self.sigma)
         return _shift_jacobian(fm, self.symmetry, self.times, self.states, self.constraints,
                                self.interval)
 
@@ -493,40 +493,9 @@ class TravellingWaveOrbit:
 
 # ---------------------------------------------------------------------------------------
 # shooting over one interval
+# (the conditions are orbits.shooting_residual's, the last flight's state mapped by
+# W = P^{−r} onto impact 0: ``wrap=sym.perm``)
 # ---------------------------------------------------------------------------------------
-def _residual(fm, surf, z, stops, cons, delta, perm):
-    """Shooting conditions over one interval; the last flight ends on the image of impact 0,
-    which P^{−r} maps back onto impact 0 (``perm``)."""
-    n = fm.system.ndof
-    k = len(stops)
-    m = 2 * n
-    res = np.zeros(m * k)
-    jac = np.zeros((m * k, m * k))
-    for i in range(k):
-        wrap = i + 1 == k
-        nxt = 0 if wrap else i + 1
-        si, sn = surf[int(cons[i])], surf[int(cons[nxt])]
-        ta = z[i, 0]
-        tb = z[nxt, 0] + (delta if wrap else 0.0)
-        s_i = si.state(z[i, 1:], int(stops[i]))
-        phi = fm.transition(tb - ta)
-        sm = _fly(fm, ta, s_i, tb)
-        d_ta = -phi @ _field(fm, ta, s_i)
-        d_tb = _field(fm, tb, sm)
-        if wrap:
-            phi, sm, d_ta, d_tb = phi[perm], sm[perm], d_ta[perm], d_tb[perm]
-        rows = slice(m * i, m * i + m)
-        res[m * i] = sn.gap(sm) - sn.bound(int(stops[nxt]))
-        res[m * i + 1:m * i + m] = (sn.rmat @ sm)[sn.keep] - z[nxt, 1:]
-        dphi = phi[:, si.keep] if si.pmat is None else phi @ si.pmat
-        dcols = np.column_stack([d_ta, dphi])
-        jac[rows, m * i:m * i + m] += np.vstack([sn.grad(dcols), (sn.rmat @ dcols)[sn.keep]])
-        blk = np.zeros((m, m))
-        blk[0, 0] = sn.grad(d_tb)
-        blk[1:, 0] = (sn.rmat @ d_tb)[sn.keep]
-        blk[1:, 1:] -= np.eye(m - 1)
-        jac[rows, m * nxt:m * nxt + m] += blk
-    return res, jac
 
 
 def _shift_jacobian(fm, sym: ShiftSymmetry, times, states, cons, delta) -> np.ndarray:
@@ -575,7 +544,7 @@ def _checks(fm, sym: ShiftSymmetry, blade: int, times, states, stops, cons, delt
     groups = _groups(times, sym.steps * delta)
     for grp in groups:
         _check_group_independent(sysm, [int(cons[i]) for i in grp])
-    surf = _surfaces(sysm)
+    surf = impact_surfaces(sysm)
     # Every impact leaves its stop (within a group the impacts commute, and one does not
     # change another's gap: each is checked on the state after it).
     ok = all(surf[int(c)].gap_rate(s) * st <= 0.0 for c, s, st in zip(cons, states, stops,
@@ -725,8 +694,8 @@ def travelling_wave_guess(disk: Structure, sigma: float, *, branch: int | None =
             raise ParameterError("branch", branch, f"a root that exists at σ = {sig:g}")
     t0 = float(ds["t0"].values[br])
     s0 = np.asarray(ds["state0"].values[br], float)
-    fms = _flight_model(sector, sig)
-    fm = _flight_model(disk, sig)
+    fms = flight_model(sector, sig)
+    fm = flight_model(disk, sig)
     sysm = fm.system
     n, s, g = sym.n_blades, sym.sector_dof, sym.fraction
     period = 2.0 * math.pi / fm.omega
@@ -916,7 +885,7 @@ def travelling_wave_orbit(disk: Structure, sigma: float, guess: Any = None, *,
         raise ParameterError("max_iter", max_iter, "an integer ≥ 1")
     branch = _check_branch(branch)
     sym = shift_symmetry(disk, sig)
-    fm = _flight_model(disk, sig)
+    fm = flight_model(disk, sig)
     sysm = fm.system
     m = 2 * sysm.ndof
     delta = sym.interval(fm.omega)
@@ -933,13 +902,13 @@ def travelling_wave_orbit(disk: Structure, sigma: float, guess: Any = None, *,
                              f"constraint indices in [0, {sysm.n_constraints - 1}]")
     if not (np.all(np.isfinite(times)) and np.all(np.isfinite(states))):
         raise ParameterError("guess", "<non-finite values>", "finite times and states")
-    surf = _surfaces(sysm)
+    surf = impact_surfaces(sysm)
     if not all(np.isfinite(surf[int(c)].bound(int(st))) for c, st in zip(cons, stops,
                                                                             strict=True)):
         raise ParameterError("guess.stops", stops.tolist()[:8], "only stops that exist")
     z = np.column_stack([times, np.array([states[i, surf[int(c)].keep]
                                           for i, c in enumerate(cons)])])
-    res, jac = _residual(fm, surf, z, stops, cons, delta, sym.perm)
+    res, jac = shooting_residual(fm, z, stops, delta, cons, wrap=sym.perm)
     norm = float(np.max(np.abs(res)))
     it = 0
     while it < max_iter and not norm < tol:
@@ -948,7 +917,7 @@ def travelling_wave_orbit(disk: Structure, sigma: float, guess: Any = None, *,
         lam = 1.0
         while True:
             trial = z + lam * step
-            r_t, j_t = _residual(fm, surf, trial, stops, cons, delta, sym.perm)
+            r_t, j_t = shooting_residual(fm, trial, stops, delta, cons, wrap=sym.perm)
             n_t = float(np.max(np.abs(r_t)))
             if n_t < norm or n_t < tol or lam <= 1e-4:
                 break
@@ -988,7 +957,7 @@ def travelling_wave_orbit(disk: Structure, sigma: float, guess: Any = None, *,
 def _full_period(orb: TravellingWaveOrbit):
     """Impacts over [τ₀, τ₀ + T): every interval's images, simultaneous ones sorted by
     constraint with their intermediate states recomputed (the resets commute)."""
-    fm = _flight_model(orb.disk, orb.sigma)
+    fm = flight_model(orb.disk, orb.sigma)
     sysm = fm.system
     sym = orb.symmetry
     resets = [_constraint_reset(c, sysm.ndof) for c in sysm.constraints]

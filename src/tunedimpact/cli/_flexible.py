@@ -124,17 +124,11 @@ def linear(loaded, sigma_min: float | None, sigma_max: float | None, speed: list
     """``tunedimpact linear`` of a flexible blade: resonances, frequencies, f_cr, stress."""
     from ..analysis import structural_linear as sl
     from ._common import make_console, print_json, print_table
+    from .linear import search_range
 
     b = _Blade(loaded)
     s = b.structure
-    lo_d, hi_d = loaded.sigma_range or (0.0, math.inf)
-    lo = lo_d if sigma_min is None else sigma_min
-    hi = hi_d if sigma_max is None else sigma_max
-    for name, v in (("--sigma-min", lo), ("--sigma-max", hi)):
-        if math.isnan(v) or v < 0 or (name == "--sigma-min" and math.isinf(v)):
-            raise UserError(f"{name} = {v}: must be finite and >= 0")
-    if hi <= lo:
-        raise UserError(f"--sigma-max = {hi:g} must be > --sigma-min = {lo:g}")
+    lo, hi = search_range(loaded, sigma_min, sigma_max)
     res = sl.resonance_speeds(s, lo, hi)
     locked = sl.resonance_speeds(_locked(s), lo, hi)
     sig = [b.sigma(v, "--speed") for v in speed] if speed else list(loaded.sigmas)
@@ -345,26 +339,9 @@ def peak(loaded_all: list, *, forces: list[str] | None, speed_min: str | None,
         cases.append({"blade": b, "structure": tipped, "range": (lo, hi), "forces": fl,
                       "grid": peak_grid(tipped, lo, hi, points, cluster_points=cluster_points),
                       "transient": tr, "zeta_locked": z1 if z1 > 0 else 0.001})
-    # the same size estimate and refusal as the paper's blade (cli/peak.py)
-    import sys
+    from .peak import check_peak_plan
 
-    from .. import budget
-
-    runs = sum(2 * len(c["forces"]) * c["grid"].size for c in cases)
-    periods = sum(2 * len(c["forces"]) * c["grid"].size * (c["transient"] + record)
-                  for c in cases)
-    longest = max(c["transient"] for c in cases)
-    impacts = impacts_per_period * max(longest, record) + 10_000
-    samples = 64 * record
-    budget.check_plan(
-        budget.Plan("peak", f"{len(cases)} flexible blade(s), {budget.count(runs)} simulated "
-                    f"windows of up to {longest} + {record} forcing periods "
-                    f"({budget.count(periods)} periods)",
-                    budget.BYTES_PER_IMPACT * impacts + budget.BYTES_PER_SAMPLE * samples,
-                    f"{budget.BYTES_PER_IMPACT} B × {budget.count(impacts)} impacts + "
-                    f"{budget.BYTES_PER_SAMPLE} B × {budget.count(samples)} samples of one "
-                    "window", large=periods > 2_000_000),
-        lambda line: print(line, file=sys.stderr))
+    check_peak_plan(cases, "flexible blade(s)", record, impacts_per_period)
     total = sum(2 * len(c["forces"]) for c in cases)
     done = 0
     results = []

@@ -288,6 +288,17 @@ def _default_grid(disk, p) -> tuple[float, float]:
     return 0.8 * lo, 1.2 * float(held.max()) * math.sqrt(1.0 + 4.0 * kappa)
 
 
+def _compared_range(loaded, disk, p, sigma_min: float | None, sigma_max: float | None
+                    ) -> tuple[float, float]:
+    """The σ range of ``disk mistuning`` and ``disk worst-case``: the options, else the
+    design file's finite range, else :func:`_default_grid` (checked by :func:`_range`)."""
+    default = loaded.sigma_range if loaded.sigma_range and math.isfinite(
+        loaded.sigma_range[1]) else None
+    if default is None and (sigma_min is None or sigma_max is None):
+        default = _default_grid(disk, p)
+    return _range(sigma_min, sigma_max, default or (0.0, 0.0))
+
+
 @disk_app.command("mistuning")
 @with_parameter_options
 def disk_mistuning_command(
@@ -447,11 +458,7 @@ def disk_mistuning_command(
         if not 0.0 < impact_sigma <= 1e6:
             raise UserError(f"--impact-speed = {impact_speed!r} is out of range: must be a "
                             "speed σ in (0, 1e6]")
-    default = loaded.sigma_range if loaded.sigma_range and math.isfinite(
-        loaded.sigma_range[1]) else None
-    if default is None and (sigma_min is None or sigma_max is None):
-        default = _default_grid(disk, p)
-    lo, hi = _range(sigma_min, sigma_max, default or (0.0, 0.0))
+    lo, hi = _compared_range(loaded, disk, p, sigma_min, sigma_max)
     if lo <= 0.0:  # the forced response at rest is not an engine-order response
         raise UserError(f"--sigma-min = {lo!r} is out of range: must be > 0")
     if math.isinf(hi):
@@ -517,6 +524,7 @@ def _mistuning_store(run: dict, out: Path, workers: int, overwrite: bool):
     """Run the samples as a resumable study; the result in mistuning_study's layout."""
     import xarray as xr
 
+    from ..analysis import cyclic as cy
     from ..studies.spec import SpecError
     from ..studies.study import make_executor, parse_spec, run_study
     from ._common import lazy_progress
@@ -550,7 +558,7 @@ def _mistuning_store(run: dict, out: Path, workers: int, overwrite: bool):
         res["settled"] = ds["settled_impacting"]
     res = res.rename({dim: "level"}).assign_coords(seed=("sample", ds["seed"].values[0]))
     return res.assign_attrs(tuned_peak=float(ds[f"tuned_peak_{m}"].values.flat[0]),
-                            whitehead_bound=float(0.5 * (1 + math.sqrt(run["blades"]))),
+                            whitehead_bound=cy.whitehead_bound(run["blades"]),
                             n_blades=run["blades"], locked=int(m == "locked"),
                             field=run["field"], distribution=run["distribution"])
 
@@ -559,6 +567,7 @@ def _mistuning_impacting(run: dict):
     """The impacting Monte Carlo in this process (no store)."""
     import xarray as xr
 
+    from ..analysis import cyclic as cy
     from ..analysis.mistuning import impacting_sample
     from ..structures.bladed_disk import Mistuning, bladed_disk
 
@@ -583,7 +592,7 @@ def _mistuning_impacting(run: dict):
                       coords={"level": list(run["levels"]),
                               "seed": ("sample", run["seed"] + np.arange(run["samples"]))},
                       attrs={"tuned_peak": tuned_peak,
-                             "whitehead_bound": float(0.5 * (1 + math.sqrt(n))),
+                             "whitehead_bound": cy.whitehead_bound(n),
                              "n_blades": n, "locked": 0, "field": run["field"],
                              "distribution": run["distribution"]})
 
@@ -876,11 +885,7 @@ def disk_worst_case_command(
                         "(0, 1) (give --zeta1, or --zeta when locked)")
     if samples == 0 and starts == 0:
         raise UserError("--starts = 0 is out of range: must be >= 1 when --samples is 0")
-    default = loaded.sigma_range if loaded.sigma_range and math.isfinite(
-        loaded.sigma_range[1]) else None
-    if default is None and (sigma_min is None or sigma_max is None):
-        default = _default_grid(disk, p)
-    lo, hi = _range(sigma_min, sigma_max, default or (0.0, 0.0))
+    lo, hi = _compared_range(loaded, disk, p, sigma_min, sigma_max)
     if lo <= 0.0 or math.isinf(hi):
         raise UserError(f"--sigma-min/--sigma-max = {lo!r}, {hi!r} is out of range: must be a "
                         "finite range above 0")

@@ -26,6 +26,21 @@ def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def search_range(loaded, sigma_min: float | None, sigma_max: float | None
+                 ) -> tuple[float, float]:
+    """The σ range of the resonance search: the options, else the design file's, else
+    (0, ∞); one line naming the option on a bad end (also the flexible blade's, _flexible)."""
+    lo_default, hi_default = loaded.sigma_range or (0.0, math.inf)
+    lo = lo_default if sigma_min is None else sigma_min
+    hi = hi_default if sigma_max is None else sigma_max
+    for name, v in (("--sigma-min", lo), ("--sigma-max", hi)):
+        if math.isnan(v) or v < 0 or (name == "--sigma-min" and math.isinf(v)):
+            raise UserError(f"{name} = {v}: must be finite and >= 0")
+    if hi <= lo:
+        raise UserError(f"--sigma-max = {hi:g} must be > --sigma-min = {lo:g}")
+    return lo, hi
+
+
 @app.command("linear")
 @with_parameter_options
 def linear_command(
@@ -59,14 +74,7 @@ def linear_command(
         linear(loaded, sigma_min, sigma_max, speed, as_json)
         return
     p, phys = loaded.parameters, loaded.design
-    lo_default, hi_default = loaded.sigma_range or (0.0, math.inf)
-    lo = lo_default if sigma_min is None else sigma_min
-    hi = hi_default if sigma_max is None else sigma_max
-    for name, v in (("--sigma-min", lo), ("--sigma-max", hi)):
-        if math.isnan(v) or v < 0 or (name == "--sigma-min" and math.isinf(v)):
-            raise UserError(f"{name} = {v}: must be finite and >= 0")
-    if hi <= lo:
-        raise UserError(f"--sigma-max = {hi:g} must be > --sigma-min = {lo:g}")
+    lo, hi = search_range(loaded, sigma_min, sigma_max)
     res = resonance_speeds(p, lo, hi)
     # The blade's own order-n resonance with the absorber locked: what the absorber removes,
     # and what a rig's "expected resonance" usually means; shown beside the coupled ones.

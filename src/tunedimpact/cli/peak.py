@@ -129,6 +129,34 @@ def _transient(p) -> int:
     return min(max(DEFAULT_TRANSIENT, need), MAX_AUTO_TRANSIENT)
 
 
+def check_peak_plan(cases: list[dict], what: str, record: int, impacts_per_period: int) -> None:
+    """The size estimate of a ``peak`` run, and its refusal past the budget (stderr line).
+
+    ``cases`` are the designs (each with its ``forces``, speed ``grid`` and ``transient``),
+    ``what`` names them in the plan ("design(s)", "flexible blade(s)"); shared by the
+    paper's blade and the flexible one so that both are sized by the same rule.
+    """
+    from .. import budget
+
+    runs = sum(2 * len(c["forces"]) * c["grid"].size for c in cases)
+    periods = sum(2 * len(c["forces"]) * c["grid"].size * (c["transient"] + record)
+                  for c in cases)
+    longest = max(c["transient"] for c in cases)
+    # The windows run one after another, so memory is that of the largest run: its impact
+    # log at the cap, plus the record's samples (64 per period) for the peak.
+    impacts = impacts_per_period * max(longest, record) + 10_000
+    samples = 64 * record
+    budget.check_plan(
+        budget.Plan("peak", f"{len(cases)} {what}, {budget.count(runs)} simulated windows "
+                    f"of up to {longest} + {record} forcing periods "
+                    f"({budget.count(periods)} periods)",
+                    budget.BYTES_PER_IMPACT * impacts + budget.BYTES_PER_SAMPLE * samples,
+                    f"{budget.BYTES_PER_IMPACT} B × {budget.count(impacts)} impacts + "
+                    f"{budget.BYTES_PER_SAMPLE} B × {budget.count(samples)} samples of one "
+                    "window", large=periods > 2_000_000),
+        lambda line: print(line, file=sys.stderr))
+
+
 @app.command("peak")
 @with_parameter_options
 def peak_command(
@@ -250,23 +278,7 @@ def peak_command(
                       default_transient=DEFAULT_TRANSIENT, max_transient=MAX_AUTO_TRANSIENT,
                       half_range=DEFAULT_HALF_RANGE, as_json=as_json)
         return
-    runs = sum(2 * len(c["forces"]) * c["grid"].size for c in cases)
-    periods = sum(2 * len(c["forces"]) * c["grid"].size * (c["transient"] + record)
-                  for c in cases)
-    longest = max(c["transient"] for c in cases)
-    # The windows run one after another, so memory is that of the largest run: its impact
-    # log at the cap, plus the record's samples (64 per period) for the peak.
-    impacts = impacts_per_period * max(longest, record) + 10_000
-    samples = 64 * record
-    budget.check_plan(
-        budget.Plan("peak", f"{len(cases)} design(s), {budget.count(runs)} simulated windows "
-                    f"of up to {longest} + {record} forcing periods "
-                    f"({budget.count(periods)} periods)",
-                    budget.BYTES_PER_IMPACT * impacts + budget.BYTES_PER_SAMPLE * samples,
-                    f"{budget.BYTES_PER_IMPACT} B × {budget.count(impacts)} impacts + "
-                    f"{budget.BYTES_PER_SAMPLE} B × {budget.count(samples)} samples of one "
-                    "window", large=periods > 2_000_000),
-        lambda line: print(line, file=sys.stderr))
+    check_peak_plan(cases, "design(s)", record, impacts_per_period)
 
     total = sum(2 * len(c["forces"]) for c in cases)
     done = 0

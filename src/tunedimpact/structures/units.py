@@ -22,6 +22,7 @@ import functools
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -951,24 +952,32 @@ def load_design(path: str | Path) -> DesignFile:
         else:
             params = _with_context(lambda: Parameters(**kw), "parameters", src)
 
+    sigma, sigma_range = _operating(
+        data.get("operating", {}), src,
+        None if design is None
+        else lambda key, v: float(sigma_from_speed(_speed_str(key, v), design)))
+    return DesignFile(params, design, sigma, sigma_range, p, structure, disk=disk)
+
+
+def _operating(op: dict, src: str, speed_sigma: Callable[[str, str], float] | None
+               ) -> tuple[tuple[float, ...], tuple[float, float] | None]:
+    """The ``[operating]`` table of a design file: (σ of the operating speeds, σ range or
+    None). ``speed_sigma(key, text)`` turns one speed string of ``operating.<key>`` into σ;
+    None where the file has no ω₀ (speeds with units are then refused)."""
     sigma: tuple[float, ...] = ()
     sigma_range = None
-    op = data.get("operating", {})
     _check_keys(op, _OPERATING_KEYS, "operating", src)
-    if "speeds" in op and "sigma" in op:
-        raise DesignError("operating.speeds", "give either speeds or sigma, not both")
-    if "speed_range" in op and "sigma_range" in op:
-        raise DesignError(
-            "operating.speed_range", "give either speed_range or sigma_range, not both"
-        )
+    for a_key, b_key in (("speeds", "sigma"), ("speed_range", "sigma_range")):
+        if a_key in op and b_key in op:
+            raise DesignError(f"operating.{a_key}", f"give either {a_key} or {b_key}, not both")
     for key in ("speeds", "speed_range"):
         if key in op:
-            if design is None:
+            if speed_sigma is None:
                 raise DesignError(
                     f"operating.{key}", "needs a [design] table (ω₀); use sigma instead"
                 )
             vals = _list_of("operating", key, op[key], str, "a list of strings with units")
-            sig = [float(sigma_from_speed(_speed_str(key, v), design)) for v in vals]
+            sig = [speed_sigma(key, v) for v in vals]
             if key == "speeds":
                 sigma = tuple(sig)
             else:
@@ -981,7 +990,7 @@ def load_design(path: str | Path) -> DesignFile:
                 sigma = tuple(sig)
             else:
                 sigma_range = _range(key, sig)
-    return DesignFile(params, design, sigma, sigma_range, p, structure, disk=disk)
+    return sigma, sigma_range
 
 
 #: [design] keys of a flexible blade given as strings with units, and their dimension.
@@ -1042,29 +1051,9 @@ def _load_flexible(data: dict, path: Path, src: str) -> DesignFile:
         order=a["order"], restitution=a["restitution"], force=a["force"],
         damping=(zeta[0], zeta[1] if len(zeta) > 1 else zeta[0]), impact_law="pivot")
 
-    sigma: tuple[float, ...] = ()
-    sigma_range = None
-    op = data.get("operating", {})
-    _check_keys(op, _OPERATING_KEYS, "operating", src)
-    for a_key, b_key in (("speeds", "sigma"), ("speed_range", "sigma_range")):
-        if a_key in op and b_key in op:
-            raise DesignError(f"operating.{a_key}", f"give either {a_key} or {b_key}, not both")
-    for key in ("speeds", "speed_range"):
-        if key in op:
-            vals = _list_of("operating", key, op[key], str, "a list of strings with units")
-            sig = [parse_quantity(v, "angular_speed", f"operating.{key}") / w_ref for v in vals]
-            if key == "speeds":
-                sigma = tuple(sig)
-            else:
-                sigma_range = _range(key, sig)
-    for key in ("sigma", "sigma_range"):
-        if key in op:
-            vals = _list_of("operating", key, op[key], (int, float), "a list of numbers")
-            sig = [check_range(f"operating.{key}", v, 0.0) for v in vals]
-            if key == "sigma":
-                sigma = tuple(sig)
-            else:
-                sigma_range = _range(key, sig)
+    sigma, sigma_range = _operating(
+        data.get("operating", {}), src,
+        lambda key, v: parse_quantity(v, "angular_speed", f"operating.{key}") / w_ref)
     return DesignFile(params, None, sigma, sigma_range, path, "flexible_blade", blade)
 
 

@@ -117,6 +117,33 @@ def register_analysis(analysis: Analysis) -> Analysis:
     return analysis
 
 
+#: Called once in the driver before a study's blocks go to other processes (see
+#: :func:`register_driver_setup`).
+DRIVER_SETUP: list[Callable[[], None]] = []
+
+
+def register_driver_setup(setup: Callable[[], None]) -> Callable[[], None]:
+    """Add a function the driver runs once before it hands blocks to other processes.
+
+    The analyses use it to fill numba's kernel cache in the driver
+    (:func:`tunedimpact.analysis.warm.warm_kernels`): workers that compile the same kernel
+    at once can corrupt the cache and crash.
+
+    Parameters
+    ----------
+    setup : callable
+        Called with no arguments; its result is ignored.
+
+    Returns
+    -------
+    callable
+        The same function.
+    """
+    if setup not in DRIVER_SETUP:
+        DRIVER_SETUP.append(setup)
+    return setup
+
+
 # -- spec --------------------------------------------------------------------------------
 def _axis(key: str, value: Any, convert: Callable[[Any], float] | None = None) -> np.ndarray:
     """A grid axis from a list or from {start, stop, num} / {start, stop, step}.

@@ -44,6 +44,7 @@ from .spec import (
     _FORCE_SCALE_FIELDS,
     _SPEED_SCALE_FIELDS,
     ANALYSES,
+    DRIVER_SETUP,
     GRID_FIELDS,
     MAX_AXIS,
     MAX_BLOCKS,
@@ -58,6 +59,7 @@ from .spec import (
     load_spec,
     parse_spec,
     register_analysis,
+    register_driver_setup,
 )
 
 __all__ = [
@@ -80,6 +82,8 @@ __all__ = [
     "STATUS_OK",
     "STATUS_FAILED",
     "LOCAL_CLUSTER_CONFIG",
+    "DRIVER_SETUP",
+    "register_driver_setup",
 ]
 
 # -- blocks ------------------------------------------------------------------------------
@@ -408,6 +412,9 @@ def run_study(
         # except around a block computed in this process, which may be cut at any moment.
         with hold_interrupts():
             target = _prepare_store(spec, path, overwrite)
+            if executor is not None:
+                for setup in DRIVER_SETUP:
+                    setup()
             _fill_store(spec, target, executor, progress, log, counter)
             if target != path:
                 _swap_in(target, path)
