@@ -836,25 +836,10 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
             return tmax, EXIT_NONE, 1
     steps = 0
     grow = 0.0
-    # One buffer per call (an allocation costs about as much as a step's term): the Taylor
-    # data, the Bernstein work space and |λ|, |λ|², |λ|³, |λ|⁸ per term, which do not
-    # change from step to step.
-    buf = np.empty(2 * _ORDER + 4 * kk)
-    der = buf[:_ORDER]
-    work = buf[_ORDER:2 * _ORDER]
-    la1 = buf[2 * _ORDER:2 * _ORDER + kk]
-    la2 = buf[2 * _ORDER + kk:2 * _ORDER + 2 * kk]
-    la3 = buf[2 * _ORDER + 2 * kk:2 * _ORDER + 3 * kk]
-    la8 = buf[2 * _ORDER + 3 * kk:]
     for k in range(kk):
         grow = max(grow, lam[k].real)
-        la = abs(lam[k])
-        sq = la * la
-        la1[k] = la
-        la2[k] = sq
-        la3[k] = sq * la
-        sq4 = sq * sq
-        la8[k] = sq4 * sq4
+    der = np.empty(_ORDER)
+    work = np.empty(_ORDER)
     while steps < max_steps:
         steps += 1
         # One exponential per term gives the derivatives q, q', …, q^(M−1) at t, the bounds
@@ -874,6 +859,7 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
             # need only one) costs no exponential.
             z = d[k] * np.exp(lk * dt) if dt != 0.0 else d[k]
             za = abs(z)
+            la = abs(lk)
             e0 += z.real
             z *= lk
             e1 += z.real
@@ -889,11 +875,13 @@ def first_crossing_kernel(d, lam, p, omega, c, t0, tmax, lo, hi, depart, max_ste
             e6 += z.real
             z *= lk
             e7 += z.real
+            la2 = la * la
+            la4 = la2 * la2
             mag += za
-            m1 += la1[k] * za
-            b2 += la2[k] * za
-            b3 += la3[k] * za
-            bm += la8[k] * za
+            m1 += la * za
+            b2 += la2 * za
+            b3 += la2 * la * za
+            bm += la4 * la4 * za
         if grow > 0.0:
             # Round-off-positive Re λ: allow for the growth up to tmax.
             gf = math.exp(grow * (tmax - t))

@@ -600,16 +600,16 @@ def _conjugate_halves(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # numba kernels
 # ---------------------------------------------------------------------------------------
 @nb.njit(cache=True)
-def _coeffs(vinv, harm, const, omega, t, s, half, w):
+def _coeffs(vinv, harm, const, omega, t, s, half, w, rel):
     """w = V⁻¹ (s − s_p(t)): modal coefficients of the flight through (t, s).
 
     Only the entries ``half`` are computed: the others are their complex conjugates and
-    are never read (see :func:`_conjugate_halves`).
+    are never read (see :func:`_conjugate_halves`). ``rel`` (length ≥ len(s)) is scratch.
     """
     ph = np.exp(1j * omega * t)
     n2 = s.shape[0]
-    # s − s_p(t) once, not once per mode (the same values: the result is unchanged).
-    rel = np.empty(n2)
+    # s − s_p(t) once, not once per mode (the same values: the result is unchanged), in the
+    # caller's scratch (an allocation per event costs as much as this loop for small N).
     for i in range(n2):
         rel[i] = s[i] - ((harm[i] * ph).real + const[i])
     for kh in range(half.shape[0]):
@@ -650,7 +650,7 @@ _UNRESOLVED_SPEED = 1e-3
 
 @nb.njit(cache=True)
 def _apex_unresolved(lam, vinv, harm, const, omega, t, s, half, half_w, row, gh, gc, side, v,
-                     w):
+                     w, rel):
     """True when a rebound at gap speed ``v`` off stop ``side`` rises less than the round-off
     floor of the gap before the flight (through (t, s)) turns it back onto the stop.
 
@@ -663,7 +663,7 @@ def _apex_unresolved(lam, vinv, harm, const, omega, t, s, half, half_w, row, gh,
     """
     if v > _UNRESOLVED_SPEED:
         return False
-    _coeffs(vinv, harm, const, omega, t, s, half, w)
+    _coeffs(vinv, harm, const, omega, t, s, half, w, rel)
     zp = gh * np.exp(1j * omega * t)
     g2 = -omega * omega * zp.real
     m1 = abs(gh) * omega
@@ -1071,6 +1071,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
         lam_h[q] = lam[half[q]]
     wr = np.empty(n2, np.complex128)
     w3 = np.empty(n2, np.complex128)
+    rel = np.empty(n2)
     lam_rh = np.empty(n2, np.complex128)
     r = np.empty(n2)
     r2 = np.empty(n2)
@@ -1126,7 +1127,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
         t_win = min(t_end, t + window)
         if cur == -1:
             # ---- free flight: the first gap to reach a stop ----------------------------
-            _coeffs(vinv, harm, const, omega, t, s, half, w)
+            _coeffs(vinv, harm, const, omega, t, s, half, w, rel)
             # A finite search window keeps the growth allowance of the derivative bound
             # (for round-off-positive Re λ) finite; reaching it just restarts the flight.
             n_ev = 0
@@ -1282,9 +1283,9 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
             for a in range(n_hit):
                 i = imp[a]
                 vr = abs(_gap(coord, nrm, i, s2, n, n))
-                if vr <= stick_velocity or _apex_unresolved(
+                if vr <= stick_velocity or (vr <= _UNRESOLVED_SPEED and _apex_unresolved(
                         lam, vinv, harm, const, omega, tc, s2, half, half_w, g_mod[i],
-                        g_harm[i], g_const[i], part_side[a], vr, w3):
+                        g_harm[i], g_const[i], part_side[a], vr, w3, rel)):
                     part[n_slow] = i
                     part_sd[n_slow] = part_side[a]
                     vals[n_slow] = hi_[i] if part_side[a] == 1 else lo_[i]
@@ -1356,7 +1357,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
             na = h_active.shape[0]
             _reduce(h_bycoord, h_keep, h_basis, s, n, r[:m2])
             if m2 > 0:
-                _coeffs(vi_r, s_r, sc, omega, t, r[:m2], half_r, wr)
+                _coeffs(vi_r, s_r, sc, omega, t, r[:m2], half_r, wr, rel)
             n_ev = 0
             best = t_win
             lim = t_win
@@ -1556,7 +1557,7 @@ def _run_kernel(model, held, index, limits, s, clock, modes, departs, need, impa
                     _reduce(h_bycoord, h_keep, h_basis, s2, n, r2[:m2])
                     slow = _apex_unresolved(lam_r, vi_r, s_r, sc, omega, tc, r2[:m2], half_r,
                                             half_rw, h_gmod[i], h_gharm[i], h_gconst[i],
-                                            part_side[a], vr, w3)
+                                            part_side[a], vr, w3, rel)
                 if slow:
                     new_modes[i] = np.int8(part_side[a])
                     n_slow += 1
@@ -1644,6 +1645,7 @@ def _dense_kernel(model, held, times, segments, out):
     r = np.empty(n2)
     r2 = np.empty(n2)
     row_s = np.empty(n2)
+    rel = np.empty(n2)
     cur = -1
     nseg = seg_t.shape[0]
     k = 0
@@ -1656,14 +1658,14 @@ def _dense_kernel(model, held, times, segments, out):
             cur = k
             row_s[:] = seg_s[k, :]
             if hk < 0:
-                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w)
+                _coeffs(vinv, harm, const, omega, seg_t[k], row_s, half, w, rel)
             else:
                 h = held[hk]
                 m2 = h.flight.lam.shape[0]
                 if m2 > 0:
                     _reduce(h.by_coordinate, h.keep, h.basis, row_s, n, r[:m2])
                     _coeffs(h.flight.vec_inv, h.flight.harmonic, h.flight.constant, omega,
-                            seg_t[k], r[:m2], h.flight.half, wr)
+                            seg_t[k], r[:m2], h.flight.half, wr, rel)
         if hk < 0:
             _state_at(lam, vec, harm, const, omega, seg_t[k], w, t, half, half_w, out[i])
         else:
@@ -2090,6 +2092,8 @@ def _segment_modes(model: HybridModel, held: np.ndarray) -> np.ndarray:
 
 def _segment_mode(model: HybridModel, held: np.ndarray) -> np.ndarray:
     """0 free, the side (±1) when one constraint is held, 2 when several are."""
+    if held.max(initial=-1) < 0:
+        return np.zeros(held.shape[0], dtype=np.int8)
     modes = _segment_modes(model, held)
     count = np.count_nonzero(modes, axis=1)
     return np.where(count > 1, 2, modes.sum(axis=1, dtype=np.int64)).astype(np.int8)
