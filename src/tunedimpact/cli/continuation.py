@@ -46,7 +46,7 @@ def _setting(text: str) -> tuple[str, Any]:
         return key, raw
 
 
-@app.command("continue")
+@app.command("continue", short_help="Continue symmetric impacting orbits through folds, or a bifurcation point in two parameters.")
 @with_parameter_options
 def continue_command(
     inputs: dict | None = None,
@@ -357,7 +357,7 @@ _MAP_OPTIONS = {"parameters": "--second", "parameters[1]": "--second",
                 "scan_points": "--scan-points", "period": "--period"}
 
 
-@app.command("map")
+@app.command("map", short_help="Operating map in (σ, a second parameter): regions and their continued boundaries.")
 @with_parameter_options
 def map_command(
     inputs: dict | None = None,
