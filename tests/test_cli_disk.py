@@ -142,3 +142,72 @@ def test_disk_mistuning_plot_and_table(tmp_path):
     flat = out.replace("\n", "")
     assert "Amplification factor" in out and "Whitehead" in out and f"wrote {png}" in flat
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_disk_orbit_json_equals_the_travelling_wave_orbit(tmp_path):
+    """`disk orbit --json` prints travelling_wave_orbit's numbers; --out writes its dataset."""
+    import xarray as xr
+
+    from tunedimpact.analysis.travelling_wave import travelling_wave_orbit
+
+    nc = tmp_path / "wave.nc"
+    doc = _json(["disk", "orbit", "-N", "12", "--coupling", "0.05", "--speed", "0.355",
+                 "--out", str(nc)])
+    o = travelling_wave_orbit(bladed_disk(Parameters(), 12, 0.05), 0.355)
+    assert doc["files"] == [str(nc)] and doc["sigma"] == 0.355 and doc["n_blades"] == 12
+    assert doc["interval"] == pytest.approx(o.interval, rel=TOL)
+    assert doc["steps"] == o.symmetry.steps and doc["impacts"] == len(o.times)
+    for key in ("peak_blade", "peak_absorber", "max_multiplier", "max_multiplier_wave",
+                "max_multiplier_breaking"):
+        assert doc[key] == pytest.approx(getattr(o, key), rel=TOL), key
+    assert doc["multiplier"] == pytest.approx([o.multipliers[0].real, o.multipliers[0].imag],
+                                              rel=TOL)
+    assert (doc["physical"], doc["stable"]) == (o.physical, o.stable)
+    kind = "wave-keeping" if o.symmetric_perturbation else "symmetry-breaking"
+    assert doc["critical_mode"] == {"kind": kind, "nodal_diameter": o.critical_harmonic,
+                                    "block": int(o.block[0])}
+    with xr.open_dataset(nc) as ds:
+        np.testing.assert_allclose(ds["multiplier_real"].values, o.multipliers.real,
+                                   rtol=TOL, atol=1e-15)
+        np.testing.assert_allclose(ds["time"].values, o.times, rtol=TOL)
+
+
+def test_disk_orbit_scan_reports_the_stability_changes():
+    """--scan gives stability_changes's curve and located speeds; the table names them."""
+    from tunedimpact.analysis.travelling_wave import stability_changes
+
+    doc = _json(["disk", "orbit", "-N", "5", "--scan", "0.362", "0.368", "--points", "4"])
+    curve, events = stability_changes(bladed_disk(Parameters(), 5, 0.05),
+                                      np.linspace(0.362, 0.368, 4))
+    sc = doc["scan"]
+    assert sc["axis"] == "sigma" and sc["points"] == 4 and doc["sigma"] is None
+    np.testing.assert_allclose([r["max_multiplier"] for r in sc["curve"]],
+                               curve["max_multiplier"].values, rtol=TOL)
+    assert [r["stable"] for r in sc["curve"]] == curve["stable"].values.astype(bool).tolist()
+    assert events and [(e["kind"], e["stable_below"]) for e in sc["events"]] == [
+        (e["kind"], e["stable_below"]) for e in events]
+    np.testing.assert_allclose([e["sigma"] for e in sc["events"]],
+                               [e["sigma"] for e in events], rtol=TOL)
+    code, out, err = run_cli(["disk", "orbit", "-N", "5", "--scan", "0.362", "0.368",
+                              "--points", "4"])
+    assert code == 0, err
+    assert "Stability changes along σ" in out and f"{events[0]['sigma']:.10g}" in out
+
+
+@pytest.mark.parametrize(("args", "option"), [
+    # the example design file's disk is mistuned (2 % blade stiffness)
+    (["--design", "examples/bladed_disk_design.toml", "-N", "5"], "--level = 0.02"),
+    (["-N", "5", "--speed", "0.355", "--level", "0.01"], "--level = 0.01"),
+    (["-N", "5", "--scan", "0.4", "0.3"], "--scan = 0.4 0.3"),
+    (["-N", "5", "--speed", "0.355", "--branch", "2"], "--branch = 2"),
+    (["-N", "5", "--speed", "5"], "--speed = 5.0"),
+])
+def test_disk_orbit_refuses_mistuned_and_bad_input_in_one_line(args, option):
+    from pathlib import Path
+
+    args = [str(Path(__file__).parents[1] / a) if a.endswith(".toml") else a for a in args]
+    code, out, err = run_cli(["disk", "orbit", *args])
+    lines = err.strip().splitlines()
+    assert code == 2 and out == ""
+    assert len(lines) == 1 and lines[0].startswith(f"error: {option}"), err
+    assert "must be" in lines[0] and "Traceback" not in err

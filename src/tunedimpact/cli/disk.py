@@ -3,7 +3,9 @@
 ``disk linear`` is the tuned disk in cyclic coordinates (frequencies per nodal diameter,
 the excited harmonic, resonance speeds per nodal diameter, f_cr; a Campbell or ZZENF
 figure); ``disk mistuning`` is the linear Monte Carlo of the amplification factor. Both
-call :mod:`tunedimpact.analysis.cyclic` and print its numbers unchanged.
+call :mod:`tunedimpact.analysis.cyclic` and print its numbers unchanged. ``disk orbit``
+is the tuned disk's travelling-wave orbit (:mod:`tunedimpact.analysis.travelling_wave`),
+with a scan for its stability changes.
 """
 
 from __future__ import annotations
@@ -931,3 +933,251 @@ def disk_worst_case_command(
         soft_wrap=True)
     console.print("pattern δ_j: " + " ".join(f"{v:+.4f}" for v in out["pattern"]),
                   soft_wrap=True)
+
+
+#: Most grid points of a ``disk orbit --scan`` (each a Newton solve on one shift interval).
+_MAX_SCAN_POINTS = 2001
+#: Names of the API's event classes (``stability_changes``) in the table.
+_EVENT_CLASS = {"all": "all perturbations", "wave": "wave-keeping",
+                "breaking": "symmetry-breaking"}
+
+
+def _complex(z: complex) -> list[float]:
+    """A complex number as [real, imag] for JSON (which has no complex type)."""
+    return [float(z.real), float(z.imag)]
+
+
+def _mode_kind(wave_keeping: bool) -> str:
+    return "wave-keeping" if wave_keeping else "symmetry-breaking"
+
+
+def _scan_range(option: str, pair: tuple[float, float]) -> tuple[float, float]:
+    """A scan's (low, high): finite, 0 < low < high ≤ 1e6 (one line naming the option)."""
+    lo, hi = (float(v) for v in pair)
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not 0.0 < lo < hi <= 1e6:
+        raise UserError(f"{option} = {lo!r} {hi!r} is out of range: must be two values "
+                        "0 < low < high <= 1e6")
+    return lo, hi
+
+
+def _orbit_record(o) -> dict[str, Any]:
+    """The JSON fields of one TravellingWaveOrbit (the API's numbers unchanged)."""
+    sym = o.symmetry
+    return {
+        "period": o.period_time, "interval": o.interval, "shift": sym.shift,
+        "fraction": sym.fraction, "steps": sym.steps, "forced_harmonic": sym.q,
+        "nodal_diameter": sym.h, "impacts": len(o.times),
+        "peak_blade": o.peak_blade, "peak_absorber": o.peak_absorber,
+        "physical": o.physical, "max_multiplier": o.max_multiplier,
+        "multiplier": _complex(o.multipliers[0]),
+        "shift_multiplier": _complex(o.shift_multipliers[0]),
+        "stable": o.stable, "stability": o.stability,
+        "critical_mode": {"kind": _mode_kind(o.symmetric_perturbation),
+                          "nodal_diameter": o.critical_harmonic, "block": int(o.block[0])},
+        "max_multiplier_wave": o.max_multiplier_wave,
+        "max_multiplier_breaking": o.max_multiplier_breaking,
+        "residual": o.residual, "iterations": o.iterations,
+    }
+
+
+@disk_app.command("orbit")
+@with_parameter_options
+def disk_orbit_command(
+    inputs: dict | None = None,
+    blades: BladesOpt = None,
+    coupling: CouplingOpt = None,
+    wave: WaveOpt = None,
+    speed: Annotated[str | None, typer.Option(
+        "--speed", help="Rotor speed: σ or with a unit ('900 rpm'; needs a physical "
+        "design). Default the design file's operating speed; not used by --scan.")] = None,
+    level: Annotated[float | None, typer.Option(
+        "--level", help="Mistuning level (default the design file's \\[disk] "
+        "mistuning_level, else 0); must be 0: a travelling wave needs the tuned disk.")
+    ] = None,
+    branch: Annotated[int | None, typer.Option(
+        "--branch", help="Root of the sector's symmetric orbit that seeds Newton, 0 or 1 "
+        "(default a physical stable one).")] = None,
+    scan: Annotated[tuple[float, float] | None, typer.Option(
+        "--scan", metavar="SIGMA_MIN SIGMA_MAX", help="Scan σ over this range (--points "
+        "speeds, each orbit seeding the next) and locate where the wave changes stability.")
+    ] = None,
+    scan_force: Annotated[tuple[float, float] | None, typer.Option(
+        "--scan-force", metavar="F_MIN F_MAX", help="Scan the force amplitude f over this "
+        "range at --speed and locate where the wave changes stability.")] = None,
+    points: Annotated[int, typer.Option(
+        "--points", help=f"Grid points of a scan, 2 to {_MAX_SCAN_POINTS}.")] = 21,
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Write the orbit's dataset (with a scan: the curve) to this "
+        "netCDF file.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Travelling-wave orbit of the tuned disk (z(τ + δ) = P^r z(τ)) by Newton on one shift
+    interval δ: impacts per interval, peak blade |x| and absorber |y|, whether it is
+    physical, the largest Floquet multiplier over all N-sector perturbations and the kind
+    of the most unstable mode (wave-keeping, or symmetry-breaking: the onset of
+    localisation) with its nodal diameter. --scan / --scan-force locate the stability
+    changes along σ or f. Mistuned disks have no such orbit and are refused.
+    """
+    from ..analysis import travelling_wave as tw
+    from ..outputs import check_file
+    from ..structures.parameters import ParameterError
+
+    loaded, disk, (blades, coupling, wave) = _disk(inputs, blades, coupling, wave)
+    table = loaded.disk
+    source = ""
+    if level is None:
+        level = table.mistuning_level if table is not None else 0.0
+        source = " (the design file's [disk] mistuning_level)"
+    if level != 0.0:
+        raise UserError(f"--level = {level!r}{source} is not valid: must be 0 (a mistuned disk "
+                        "has no cyclic symmetry, so no travelling-wave orbit; give --level 0 "
+                        "for the tuned disk, or simulate the mistuned one with 'disk "
+                        "simulate')")
+    if branch is not None and branch not in (0, 1):
+        raise UserError(f"--branch = {branch!r} is not valid: must be 0 or 1")
+    if scan is not None and scan_force is not None:
+        raise UserError("--scan and --scan-force: give only one of them")
+    scanning = scan is not None or scan_force is not None
+    budget.check_size("--points", points, 2, _MAX_SCAN_POINTS)
+    p = loaded.parameters
+    if p.force <= 0.0 and scan_force is None:
+        raise UserError(f"--force = {p.force!r} is out of range: must be > 0 (an unforced "
+                        "disk has no impacting travelling wave)")
+    sigma = None
+    if scan is None:
+        if speed is not None:
+            sigma = float(sigma_from_cli([speed], loaded.design)[0])
+        elif len(loaded.sigmas) == 1:
+            sigma = float(loaded.sigmas[0])
+        else:
+            raise UserError("--speed is missing: must be given (σ, or a speed with a unit; "
+                            "the design file gives no single operating speed)")
+        if not 0.0 < sigma <= 1e6:
+            raise UserError(f"--speed = {speed!r} is out of range: must be a speed σ in "
+                            "(0, 1e6]")
+    if out is not None:
+        check_file(out, "--out", "netcdf")  # before any work
+
+    def rename(exc: ParameterError) -> UserError | ParameterError:
+        # Name the command's options, not the solver's arguments.
+        if exc.field == "sigma":
+            text = str(exc)[len(exc.field):].replace(" (or give a guess)", "")
+            return UserError(f"--speed{text}")
+        if exc.field == "guess":
+            return UserError(f"--speed = {sigma:g} is out of range: must be a speed where "
+                             "Newton finds the travelling wave from the sector's orbit "
+                             f"(it stopped at {exc.value}; try --branch or a nearby speed)")
+        return exc
+
+    result: dict[str, Any] = {
+        "parameters": p.to_attrs(), "n_blades": blades, "coupling": coupling, "wave": wave,
+        "force": float(p.force) if scan_force is None else None, "sigma": sigma,
+    }
+    if not scanning:
+        try:
+            orb = tw.travelling_wave_orbit(disk, sigma, branch=branch)
+        except ParameterError as exc:
+            raise rename(exc) from None
+        result.update(_orbit_record(orb))
+        ds = orb.to_dataset()
+    else:
+        axis = "sigma" if scan is not None else "force"
+        option = "--scan" if scan is not None else "--scan-force"
+        lo, hi = _scan_range(option, scan if scan is not None else scan_force)
+        grid = np.linspace(lo, hi, points)
+        try:
+            if scan is not None:
+                ds, events = tw.stability_changes(disk, grid, branch=branch)
+            else:
+                ds, events = tw.force_stability_changes(disk, sigma, grid, branch=branch)
+        except ParameterError as exc:
+            raise rename(exc) from None
+        curve = []
+        for i, v in enumerate(grid):
+            row = {k: ds[k].values[i] for k in (
+                "converged", "physical", "stable", "max_multiplier", "critical_harmonic",
+                "peak_blade", "peak_absorber", "impacts")}
+            ok = bool(row["converged"])
+            curve.append({
+                axis: float(v), "converged": ok, "physical": bool(row["physical"]),
+                "stable": bool(row["stable"]), "max_multiplier": float(row["max_multiplier"]),
+                "critical_mode": {"kind": _mode_kind(bool(ds["symmetric_perturbation"]
+                                                          .values[i])),
+                                  "nodal_diameter": int(row["critical_harmonic"])}
+                if ok else None,
+                "peak_blade": float(row["peak_blade"]),
+                "peak_absorber": float(row["peak_absorber"]),
+                "impacts": int(row["impacts"]) if ok else None})
+        result["scan"] = {
+            "axis": axis, "range": [lo, hi], "points": points, "curve": curve,
+            "events": [{**e, "multiplier": _complex(e["multiplier"]),
+                        "shift_multiplier": _complex(e["shift_multiplier"])} for e in events],
+        }
+    if out is not None:
+        from ..figures import write_dataset
+
+        write_dataset(ds, out)
+    if as_json:
+        print_json("disk orbit", result, [out])
+        return
+    _print_orbit(result, p)
+    if out is not None:
+        make_console().print(f"wrote {out}")
+
+
+def _print_orbit(res: dict[str, Any], p) -> None:
+    console = make_console()
+    caption = (f"μ={p.mass_ratio:g}, α={p.alpha:.4g}, δ={p.delta:.4g}, ñ={p.tuning:.6g}, "
+               f"n={p.order:g}, e={p.restitution:g}, ζ=({p.damping[0]:g}, {p.damping[1]:g}), "
+               f"N={res['n_blades']}, κ={res['coupling']:g}, {res['wave']} wave")
+    if "scan" not in res:
+        t = Table(title=f"Travelling-wave orbit of the tuned disk at σ = {res['sigma']:.6g}, "
+                        f"f = {res['force']:g}", caption=caption)
+        for col in ("shift interval δ", "impacts/δ", "max |x|", "max |y|", "physical",
+                    "|μ|max", "stability", "critical mode"):
+            t.add_column(col, justify="right")
+        m = res["critical_mode"]
+        t.add_row(f"{res['interval']:.8g} (T/{res['steps']})", str(res["impacts"]),
+                  f"{res['peak_blade']:.6g}", f"{res['peak_absorber']:.6g}",
+                  "yes" if res["physical"] else "NO", f"{res['max_multiplier']:.8g}",
+                  res["stability"], f"{m['kind']}, h={m['nodal_diameter']}")
+        print_table(console, t)
+        console.print(f"nodal diameter h={res['nodal_diameter']} (forced harmonic "
+                      f"q={res['forced_harmonic']}): z(τ + δ) = P^{res['shift']} z(τ); "
+                      f"|μ|max wave-keeping {res['max_multiplier_wave']:.6g}, "
+                      f"symmetry-breaking {res['max_multiplier_breaking']:.6g}; Newton "
+                      f"residual {res['residual']:.2g} in {res['iterations']} iterations",
+                      soft_wrap=True)
+        return
+    sc = res["scan"]
+    axis = sc["axis"]
+    name = "σ" if axis == "sigma" else "f"
+    where = (f"f = {res['force']:g}" if axis == "sigma" else f"σ = {res['sigma']:.6g}")
+    t = Table(title=f"Travelling waves of the tuned disk over {name} in "
+                    f"[{sc['range'][0]:g}, {sc['range'][1]:g}] ({sc['points']} points, {where})",
+              caption=caption)
+    for col in (name, "max |x|", "max |y|", "physical", "|μ|max", "stable", "critical mode"):
+        t.add_column(col, justify="right")
+    for r in sc["curve"]:
+        if not r["converged"]:
+            t.add_row(f"{r[axis]:.6g}", "no orbit found", "", "", "", "", "")
+            continue
+        m = r["critical_mode"]
+        t.add_row(f"{r[axis]:.6g}", f"{r['peak_blade']:.6g}", f"{r['peak_absorber']:.6g}",
+                  "yes" if r["physical"] else "NO", f"{r['max_multiplier']:.6g}",
+                  "yes" if r["stable"] else "no", f"{m['kind']}, h={m['nodal_diameter']}")
+    print_table(console, t)
+    if not sc["events"]:
+        console.print("no stability change located in the range")
+        return
+    e = Table(title=f"Stability changes along {name}")
+    for col in (name, "class", "stable", "|μ|", "ν", "nodal diameter", "physical"):
+        e.add_column(col, justify="right")
+    for ev in sc["events"]:
+        mu = complex(*ev["multiplier"])
+        nu = complex(*ev["shift_multiplier"])
+        e.add_row(f"{ev[axis]:.10g}", _EVENT_CLASS[ev["kind"]],
+                  "below" if ev["stable_below"] else "above", f"{abs(mu):.6g}",
+                  f"{nu.real:+.4f}{nu.imag:+.4f}i", str(ev["critical_harmonic"]),
+                  "yes" if ev["physical"] else "NO")
+    print_table(console, e)
