@@ -475,6 +475,31 @@ def _arclength(prob: _Problem, y0: np.ndarray, t0: np.ndarray, opts: _Options, i
     return "max_points reached"
 
 
+def _bounded(prob: _Problem, lo: float, hi: float, scale: float, row: np.ndarray, record,
+             name: str):
+    """The ``inside`` test of :func:`_arclength` for a branch continued in its last unknown
+    (the parameter, scaled by ``scale``) within [lo, hi]: past a bound, the branch ends on
+    it (the point there corrected onto the bound and recorded)."""
+
+    def inside(y):
+        p = y[-1] * scale
+        if lo <= p <= hi:
+            return True
+
+        def finish(y_prev, t_prev, y_out):
+            target = (hi if p > hi else lo) / scale
+            guess = y_prev + (y_out - y_prev) * (target - y_prev[-1]) / (y_out[-1] - y_prev[-1])
+            fin = _correct(prob, guess, row, target)
+            if fin is not None:
+                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
+                return f"reached {name} = {target * scale:.12g}"
+            return f"left the bounds at {name} = {p:.12g}"
+
+        return finish
+
+    return inside
+
+
 def _is_root(key: str, val: float, ga: float, gc: float) -> bool:
     """A located sign change is a zero, not a jump or a pole of the test function (the loop
     maximum jumps where a new loop appears beyond the stop; det R_u passes a pole)."""
@@ -772,21 +797,7 @@ def _continue_orbits(system, parameter, start, bounds, *, sigma, force, branch, 
 
     record(y0, t0, it0, res0, 0.0, jac0)
 
-    def inside(y):
-        p = y[-1] * scale
-        if lo <= p <= hi:
-            return True
-
-        def finish(y_prev, t_prev, y_out):
-            target = (hi if p > hi else lo) / scale
-            guess = y_prev + (y_out - y_prev) * (target - y_prev[-1]) / (y_out[-1] - y_prev[-1])
-            fin = _correct(prob, guess, row, target)
-            if fin is not None:
-                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
-                return f"reached {parameter} = {target * scale:.12g}"
-            return f"left the bounds at {parameter} = {p:.12g}"
-
-        return finish
+    inside = _bounded(prob, lo, hi, scale, row, record, parameter)
 
     opts = _Options(step, min(1e-10, step), max_step, max_points, max_turn)
     try:
@@ -1537,21 +1548,7 @@ def continue_periodic_orbit(
 
     record(y0, t0, it0, res0, 0.0, jac0)
 
-    def inside(y):
-        p = y[-1] * scale
-        if lo <= p <= hi:
-            return True
-
-        def finish(y_prev, t_prev, y_out):
-            target = (hi if p > hi else lo) / scale
-            guess = y_prev + (y_out - y_prev) * (target - y_prev[-1]) / (y_out[-1] - y_prev[-1])
-            fin = _correct(prob, guess, row, target)
-            if fin is not None:
-                record(fin[0], _tangent(fin[3], t_prev), fin[1], fin[2], 0.0, fin[3])
-                return f"reached sigma = {target * scale:.12g}"
-            return f"left the bounds at sigma = {p:.12g}"
-
-        return finish
+    inside = _bounded(prob, lo, hi, scale, row, record, "sigma")
 
     opts = _Options(step, min(1e-10, step), max_step, max_points, max_turn)
     try:
