@@ -46,7 +46,7 @@ import numpy as np
 import scipy.linalg
 
 from ._structure import EngineOrderForcing, Stops, Structure
-from .parameters import _BIG, _SMALL, ParameterError, check_range
+from .parameters import _BIG, _SMALL, ParameterError, check_damping_ratios, check_range
 
 __all__ = [
     "BEAM_ROOTS",
@@ -530,16 +530,6 @@ class BeamAbsorber:
         return math.sqrt((delta + self.station + (1.0 - _kappa(plane)) * g) / g)
 
 
-def _ratios(damping: Any, n: int) -> tuple[float, ...]:
-    if isinstance(damping, str) or not hasattr(damping, "__len__"):
-        damping = (damping,) * n
-    if len(damping) != n:
-        raise ParameterError("damping", damping,
-                             f"one ratio, or {n} ratios (one per mode, ascending frequency)")
-    return tuple(check_range(f"damping[{k}]", v, 0.0, 1.0, hi_open=True)
-                 for k, v in enumerate(damping))
-
-
 def _modes(beam: BeamModel, count: int) -> tuple[np.ndarray, np.ndarray]:
     """Lowest non-rotating modes of the bare beam, each scaled to unit tip deflection."""
     w2, phi = scipy.linalg.eigh(beam.bending, beam.mass, subset_by_index=[0, count - 1])
@@ -716,7 +706,7 @@ def flexible_blade(
         **{f"root_curvature_{k + 1}": float(curvature[k]) for k in range(min(count, 8))},
     }
     if not absorbers:
-        zeta = _ratios(damping, basis.shape[1])
+        zeta = check_damping_ratios(damping, basis.shape[1])
         return Structure(
             mass=m_b, stiffness0=k0_b, stiffness1=k1_b,
             forcing=EngineOrderForcing(tuple(shape), order=n_order, amplitude=f),
@@ -739,7 +729,7 @@ def flexible_blade(
     mass, k1 = _absorber_block(m_b, k1_b, blocks, beam.delta, beam.kappa)
     k0 = np.zeros((nb + na, nb + na))
     k0[:nb, :nb] = k0_b
-    zeta = _ratios(damping, nb + na)
+    zeta = check_damping_ratios(damping, nb + na)
     ynames = ("y",) if na == 1 else tuple(f"y{i + 1}" for i in range(na))
     return Structure(
         mass=(mass + mass.T) / 2, stiffness0=(k0 + k0.T) / 2, stiffness1=(k1 + k1.T) / 2,

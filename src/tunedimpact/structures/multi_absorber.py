@@ -44,6 +44,7 @@ from .parameters import (
     _SMALL,
     IMPACT_LAWS,
     ParameterError,
+    check_damping_ratios,
     check_range,
     check_sigma,
 )
@@ -130,16 +131,6 @@ def _absorber(i: int, item: Any) -> Absorber:
                              problem=problem) from None
 
 
-def _ratios(damping: Any, n: int) -> tuple[float, ...]:
-    if isinstance(damping, str) or not hasattr(damping, "__len__"):
-        damping = (damping,) * n
-    if len(damping) != n:
-        raise ParameterError("damping", damping,
-                             f"one ratio, or {n} ratios (one per mode, ascending frequency)")
-    return tuple(check_range(f"damping[{k}]", v, 0.0, 1.0, hi_open=True)
-                 for k, v in enumerate(damping))
-
-
 def _absorbers(absorbers: Any) -> list[Absorber]:
     if isinstance(absorbers, Absorber | Mapping | str) or not isinstance(absorbers, Sequence):
         raise ParameterError("absorbers", absorbers, "a sequence of at least one Absorber",
@@ -207,7 +198,7 @@ def multi_absorber_blade(
     f = check_range("force", force, 0.0, _BIG)
     if impact_law not in IMPACT_LAWS:
         raise ParameterError("impact_law", impact_law, f"one of {IMPACT_LAWS}")
-    zeta = _ratios(damping, m + 1)
+    zeta = check_damping_ratios(damping, m + 1)
 
     mu = [a.mass_ratio for a in ab]
     al = [a.alpha for a in ab]

@@ -155,6 +155,35 @@ def check_range(
     return v
 
 
+def check_damping_ratios(damping: Any, n: int) -> tuple[float, ...]:
+    """Modal damping ratios for n modes: one ratio for all, or one per mode.
+
+    Parameters
+    ----------
+    damping : float or sequence of float
+        ζ in [0, 1), one value or ``n`` values (ascending frequency).
+    n : int
+        Number of modes, ≥ 1.
+
+    Returns
+    -------
+    tuple of float
+        The n ratios.
+
+    Raises
+    ------
+    ParameterError
+        On a wrong count (field ``damping``) or a ratio out of [0, 1) (``damping[k]``).
+    """
+    if isinstance(damping, str) or not hasattr(damping, "__len__"):
+        damping = (damping,) * n
+    if len(damping) != n:
+        raise ParameterError("damping", damping,
+                             f"one ratio, or {n} ratios (one per mode, ascending frequency)")
+    return tuple(check_range(f"damping[{k}]", v, 0.0, 1.0, hi_open=True)
+                 for k, v in enumerate(damping))
+
+
 def check_sigma(sigma: Any, *, positive: bool = False, name: str = "sigma") -> np.ndarray:
     """Validate rotor speeds σ = Ω/ω₀ (array-like): finite, ≥ 0 (or > 0), not empty.
 
