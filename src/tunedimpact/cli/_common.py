@@ -470,6 +470,14 @@ def print_json(command: str, result: dict[str, Any], files: list | tuple = ()) -
     print(json.dumps(_json_safe(doc), indent=2, ensure_ascii=False))
 
 
+def json_number(x: Any) -> float | None:
+    """A float, or None where it is NaN or infinite (JSON has no such numbers)."""
+    import math
+
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
 def _json_safe(obj: Any) -> Any:
     """NaN/inf to None, NumPy scalars and arrays to Python numbers and lists."""
     import math

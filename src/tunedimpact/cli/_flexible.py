@@ -17,6 +17,7 @@ import numpy as np
 
 from ..structures.parameters import ParameterError
 from ._app import UserError
+from ._common import json_number as _num
 
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
@@ -112,10 +113,6 @@ def _locked(structure):
                      else structure.modal_damping[:len(fr)],
                      names=tuple(structure.names[i] for i in fr), title="absorber locked",
                      attrs=dict(structure.attrs))
-
-
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
 
 
 # -- linear -------------------------------------------------------------------------------

@@ -3,7 +3,6 @@ bifurcations (grazing, fold, symmetry-breaking curves) in one or two parameters.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,13 +20,9 @@ from ._common import (
     print_table,
     with_parameter_options,
 )
+from ._common import json_number as _num
 
 _MAX_POINTS = 100_000
-
-
-def _num(x) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _setting(text: str) -> tuple[str, Any]:

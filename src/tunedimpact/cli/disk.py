@@ -31,6 +31,7 @@ from ._common import (
     sigma_from_cli,
     with_parameter_options,
 )
+from ._common import json_number as _num
 
 disk_app = typer.Typer(
     name="disk",
@@ -61,11 +62,6 @@ WaveOpt = Annotated[str | None, typer.Option(
     "forward (default the design file's \\[disk], else backward).")]
 SigmaMinOpt = Annotated[float | None, typer.Option("--sigma-min", help="Lower end of the σ range.")]
 SigmaMaxOpt = Annotated[float | None, typer.Option("--sigma-max", help="Upper end of the σ range.")]
-
-
-def _num(x: Any) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def _disk(inputs: dict, blades: int | None, coupling: float | None, wave: str | None):

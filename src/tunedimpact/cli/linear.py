@@ -19,11 +19,7 @@ from ._common import (
     sigma_from_cli,
     with_parameter_options,
 )
-
-
-def _num(x: float) -> float | None:
-    """JSON-safe float (inf/NaN become None, as JSON has no such numbers)."""
-    return float(x) if math.isfinite(x) else None
+from ._common import json_number as _num
 
 
 def search_range(loaded, sigma_min: float | None, sigma_max: float | None

@@ -21,11 +21,7 @@ from ._common import (
     print_table,
     with_parameter_options,
 )
-
-
-def _num(x) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
+from ._common import json_number as _num
 
 
 @app.command("orbits")
